@@ -1,0 +1,49 @@
+//! The error type for unreadable or inconsistent inputs (files, calibration, sizes).
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// An input that cannot be used: the message always names the file and, for YAML, the line.
+#[derive(Debug)]
+pub struct InputError {
+    /// The file the problem was found in (or a logical name such as `depth` for in-memory data).
+    pub path: PathBuf,
+    /// 1-based line (and column) inside the file, where known.
+    pub location: Option<(usize, usize)>,
+    /// What is wrong, in one line.
+    pub message: String,
+}
+
+impl InputError {
+    /// A problem with the file as a whole.
+    pub fn new(path: impl AsRef<Path>, message: impl Into<String>) -> Self {
+        Self { path: path.as_ref().to_path_buf(), location: None, message: one_line(message.into()) }
+    }
+
+    /// A problem at a 1-based line and column of the file.
+    pub fn at(path: impl AsRef<Path>, line: usize, column: usize, message: impl Into<String>) -> Self {
+        Self { location: Some((line, column)), ..Self::new(path, message) }
+    }
+}
+
+/// Error messages are printed as one stderr line, so embedded newlines are folded.
+fn one_line(message: String) -> String {
+    if message.contains('\n') {
+        message.split('\n').map(str::trim).filter(|s| !s.is_empty()).collect::<Vec<_>>().join("; ")
+    } else {
+        message
+    }
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.location {
+            Some((line, column)) => {
+                write!(f, "{}:{}:{}: {}", self.path.display(), line, column, self.message)
+            }
+            None => write!(f, "{}: {}", self.path.display(), self.message),
+        }
+    }
+}
+
+impl std::error::Error for InputError {}

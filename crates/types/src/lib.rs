@@ -1,0 +1,16 @@
+//! Shared types of garmentflow: the camera model, images and masks, point clouds and poses.
+//!
+//! Every operator crate speaks in these types, so that stages can be chained in-process (the
+//! `garmentflow grasp` command, the benchmarks) or across a dataflow without conversions.
+//! The crate has no runtime dependencies beyond file decoding: it is safe to use anywhere.
+
+pub mod camera;
+pub mod error;
+pub mod geometry;
+pub mod image;
+pub mod png_io;
+
+pub use camera::CameraModel;
+pub use error::InputError;
+pub use geometry::{Point3, Pose};
+pub use image::{DepthImage, Mask, Pixel};

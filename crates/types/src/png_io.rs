@@ -1,0 +1,140 @@
+//! PNG decoding and encoding for depth images and masks, with errors that name the file.
+
+use std::io::Cursor;
+use std::path::Path;
+
+use crate::error::InputError;
+
+/// The channel layout of a decoded PNG (palettes are expanded to RGB or RGBA).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Channels {
+    /// One grey channel.
+    Gray,
+    /// Grey and alpha.
+    GrayAlpha,
+    /// Red, green, blue.
+    Rgb,
+    /// Red, green, blue, alpha.
+    Rgba,
+}
+
+impl Channels {
+    /// Number of channels per pixel.
+    pub fn count(self) -> usize {
+        match self {
+            Channels::Gray => 1,
+            Channels::GrayAlpha => 2,
+            Channels::Rgb => 3,
+            Channels::Rgba => 4,
+        }
+    }
+}
+
+/// A decoded PNG: samples are 8-bit bytes or, for 16-bit files, native `u16` values.
+#[derive(Debug, Clone)]
+pub struct DecodedPng {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Channel layout.
+    pub channels: Channels,
+    /// Samples, interleaved per pixel, row-major.
+    pub samples: Samples,
+}
+
+/// Sample storage of a decoded PNG.
+#[derive(Debug, Clone)]
+pub enum Samples {
+    /// 8-bit samples (1-, 2- and 4-bit files are expanded to 8 bits).
+    U8(Vec<u8>),
+    /// 16-bit samples.
+    U16(Vec<u16>),
+}
+
+/// Reads and decodes a PNG file.
+pub fn read_png(path: &Path) -> Result<DecodedPng, InputError> {
+    let bytes = std::fs::read(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
+    decode_png(&bytes).map_err(|message| InputError::new(path, message))
+}
+
+/// Decodes PNG bytes; the error is a one-line description of what is wrong.
+pub fn decode_png(bytes: &[u8]) -> Result<DecodedPng, String> {
+    let mut decoder = png::Decoder::new(Cursor::new(bytes));
+    decoder.set_transformations(png::Transformations::EXPAND);
+    let mut reader = decoder.read_info().map_err(|e| format!("not a valid PNG: {e}"))?;
+    let size = reader.output_buffer_size().ok_or("PNG too large to decode")?;
+    let mut buf = vec![0u8; size];
+    let info = reader.next_frame(&mut buf).map_err(|e| format!("corrupt PNG data: {e}"))?;
+    buf.truncate(info.buffer_size());
+    let channels = match info.color_type {
+        png::ColorType::Grayscale => Channels::Gray,
+        png::ColorType::GrayscaleAlpha => Channels::GrayAlpha,
+        png::ColorType::Rgb => Channels::Rgb,
+        png::ColorType::Rgba => Channels::Rgba,
+        png::ColorType::Indexed => return Err("indexed PNG could not be expanded".into()),
+    };
+    let samples = match info.bit_depth {
+        png::BitDepth::Sixteen => {
+            Samples::U16(buf.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]])).collect())
+        }
+        _ => Samples::U8(buf),
+    };
+    Ok(DecodedPng { width: info.width, height: info.height, channels, samples })
+}
+
+/// Writes a one-channel 16-bit PNG (a depth image).
+pub fn write_gray16(path: &Path, width: u32, height: u32, data: &[u16]) -> Result<(), InputError> {
+    let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_be_bytes()).collect();
+    write_png(path, width, height, png::BitDepth::Sixteen, &bytes)
+}
+
+/// Writes a one-channel 8-bit PNG (a mask).
+pub fn write_gray8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<(), InputError> {
+    write_png(path, width, height, png::BitDepth::Eight, data)
+}
+
+fn write_png(path: &Path, width: u32, height: u32, depth: png::BitDepth, bytes: &[u8]) -> Result<(), InputError> {
+    let fail = |e: &dyn std::fmt::Display| InputError::new(path, format!("cannot write PNG: {e}"));
+    let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    encoder.set_color(png::ColorType::Grayscale);
+    encoder.set_depth(depth);
+    let mut writer = encoder.write_header().map_err(|e| fail(&e))?;
+    writer.write_image_data(bytes).map_err(|e| fail(&e))?;
+    writer.finish().map_err(|e| fail(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sixteen_bit_round_trip() {
+        let dir = std::env::temp_dir().join(format!("gf-png-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("d.png");
+        write_gray16(&path, 3, 2, &[0, 1, 700, 65535, 256, 2]).unwrap();
+        let png = read_png(&path).unwrap();
+        assert_eq!((png.width, png.height, png.channels), (3, 2, Channels::Gray));
+        match png.samples {
+            Samples::U16(v) => assert_eq!(v, vec![0, 1, 700, 65535, 256, 2]),
+            Samples::U8(_) => panic!("expected 16-bit samples"),
+        }
+        std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
+    fn garbage_is_an_error_not_a_panic() {
+        assert!(decode_png(b"definitely not a png").is_err());
+        let mut truncated = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut truncated, 4, 4);
+            enc.set_color(png::ColorType::Grayscale);
+            let mut w = enc.write_header().unwrap();
+            w.write_image_data(&[7u8; 16]).unwrap();
+        }
+        truncated.truncate(truncated.len() - 20);
+        assert!(decode_png(&truncated).is_err());
+    }
+}
