@@ -1,1 +1,37 @@
-fn main(){}
+//! `garmentflow`: one binary for the cell. Subcommands run the perception pipeline on files and,
+//! as the project grows, host the dataflow's nodes (`garmentflow node <name>`), so that one binary
+//! is linked instead of one per node.
+
+mod commands;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Grasp garments by their structural regions.
+#[derive(Parser)]
+#[command(name = "garmentflow", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Estimate a grasp pose from a depth image, a region mask and the camera model.
+    Grasp(commands::grasp::GraspArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            // Usage errors are bad input (exit 1); exit 2 is reserved for "no grasp possible".
+            return if e.use_stderr() { ExitCode::from(1) } else { ExitCode::SUCCESS };
+        }
+    };
+    match cli.command {
+        Command::Grasp(args) => commands::grasp::run(&args),
+    }
+}

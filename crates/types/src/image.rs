@@ -111,6 +111,25 @@ impl Mask {
         self.data[p.v as usize * self.width as usize + p.u as usize] = value as u8;
     }
 
+    /// Inclusive bounding box `(u0, v0, u1, v1)` of the set pixels; `None` when none is set.
+    pub fn bounding_box(&self) -> Option<(u32, u32, u32, u32)> {
+        let w = self.width as usize;
+        if w == 0 {
+            return None;
+        }
+        let (mut u0, mut v0, mut u1, mut v1) = (usize::MAX, usize::MAX, 0, 0);
+        for (v, row) in self.data.chunks_exact(w).enumerate() {
+            if let Some(first) = row.iter().position(|&b| b != 0) {
+                let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
+                u0 = u0.min(first);
+                u1 = u1.max(last);
+                v0 = v0.min(v);
+                v1 = v;
+            }
+        }
+        (u0 != usize::MAX).then_some((u0 as u32, v0 as u32, u1 as u32, v1 as u32))
+    }
+
     /// Number of set pixels.
     pub fn count(&self) -> usize {
         self.data.iter().filter(|&&b| b != 0).count()
@@ -175,5 +194,7 @@ mod tests {
         assert_eq!(m.to_text(), "010\n111\n");
         assert!(Mask::from_text("01\n1\n").is_none());
         assert_eq!(m.pixels().next(), Some(Pixel::new(1, 0)));
+        assert_eq!(m.bounding_box(), Some((0, 0, 2, 1)));
+        assert_eq!(Mask::empty(3, 3).bounding_box(), None);
     }
 }

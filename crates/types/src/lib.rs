@@ -12,5 +12,5 @@ pub mod png_io;
 
 pub use camera::CameraModel;
 pub use error::InputError;
-pub use geometry::{Point3, Pose};
+pub use geometry::{Pca, Point3, Pose};
 pub use image::{DepthImage, Mask, Pixel};

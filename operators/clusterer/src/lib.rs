@@ -76,7 +76,7 @@ impl ClusterLabels {
     /// below `distance_threshold`. `None` when the mask is empty.
     pub fn compute(mask: &Mask, distance_threshold: f64) -> Option<Self> {
         let w = mask.width as i64;
-        let (u0, v0, u1, v1) = bounding_box(mask)?;
+        let (u0, v0, u1, v1) = mask.bounding_box()?;
         let bw = (u1 - u0 + 1) as i64;
         let bh = (v1 - v0 + 1) as i64;
         let offsets = LinkOffsets::new(distance_threshold);
@@ -156,23 +156,6 @@ impl ClusterLabels {
     }
 }
 
-/// Bounding box `(u0, v0, u1, v1)` of the set pixels, inclusive; `None` when none is set.
-fn bounding_box(mask: &Mask) -> Option<(u32, u32, u32, u32)> {
-    let w = mask.width as usize;
-    if w == 0 {
-        return None;
-    }
-    let (mut u0, mut v0, mut u1, mut v1) = (u32::MAX, u32::MAX, 0, 0);
-    for (v, row) in mask.data.chunks_exact(w).enumerate() {
-        let Some(first) = row.iter().position(|&b| b != 0) else { continue };
-        let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
-        u0 = u0.min(first as u32);
-        u1 = u1.max(last as u32);
-        v0 = v0.min(v as u32);
-        v1 = v as u32;
-    }
-    (u0 != u32::MAX).then_some((u0, v0, u1, v1))
-}
 
 /// Pixel offsets within the link distance that come earlier in a raster scan.
 struct LinkOffsets {

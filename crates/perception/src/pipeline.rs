@@ -1,0 +1,192 @@
+//! The five stages, end to end.
+
+use std::fmt;
+
+use garmentflow_clusterer::{extract_largest_cluster, DEFAULT_DISTANCE_THRESHOLD};
+use garmentflow_pose::{grasp_pose, GraspPose, DEFAULT_PRE_GRASP_OFFSET};
+use garmentflow_skeletoniser::{fallback_centre, skeleton_centre, skeletonize};
+use garmentflow_surface_variation::{
+    best_by_surface_variation, centroid, deproject_region, radius_outlier_removal, voxel_down_sample, CloudIndex,
+    CloudParams, Scored,
+};
+use garmentflow_types::{CameraModel, DepthImage, Mask, Pixel, Point3};
+
+use crate::strategy::{splitmix64, Strategy};
+
+/// Parameters of the pipeline; the defaults are the paper's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspParams {
+    /// Single-linkage clustering threshold, pixels (pixels closer than this are linked).
+    pub cluster_distance: f64,
+    /// Point-cloud preparation.
+    pub cloud: CloudParams,
+    /// N: candidate points nearest the skeleton centre.
+    pub candidates: usize,
+    /// n: neighbours (the point included) for surface variation and orientation.
+    pub neighbourhood: usize,
+    /// Pre-grasp distance back along the approach, metres.
+    pub pre_grasp_offset: f64,
+}
+
+impl Default for GraspParams {
+    fn default() -> Self {
+        Self {
+            cluster_distance: DEFAULT_DISTANCE_THRESHOLD,
+            cloud: CloudParams::default(),
+            candidates: 50,
+            neighbourhood: 50,
+            pre_grasp_offset: DEFAULT_PRE_GRASP_OFFSET,
+        }
+    }
+}
+
+/// Why no grasp can be proposed for a frame (the scene, not the input files, is at fault).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NoGrasp {
+    /// The segmentation mask has no pixel set.
+    EmptyMask,
+    /// No pixel of the kept cluster has a depth reading.
+    NoValidDepth,
+    /// Every point was removed as an outlier.
+    NoPointsAfterOutlierRemoval,
+}
+
+impl fmt::Display for NoGrasp {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            NoGrasp::EmptyMask => "empty mask",
+            NoGrasp::NoValidDepth => "no valid depth in cluster",
+            NoGrasp::NoPointsAfterOutlierRemoval => "no points left after radius outlier removal",
+        })
+    }
+}
+
+impl std::error::Error for NoGrasp {}
+
+/// Everything the pipeline computed for one frame, for the caller, debugging and visualisation.
+#[derive(Debug, Clone)]
+pub struct Stages {
+    /// Number of clusters in the mask.
+    pub clusters: usize,
+    /// Pixels of the kept cluster, before dilation.
+    pub cluster_pixels: usize,
+    /// The kept cluster after dilation.
+    pub region: Mask,
+    /// The skeleton of the region (all components).
+    pub skeleton: Mask,
+    /// The centre pixel (skeleton centre, or the fallback for an empty skeleton).
+    pub centre_px: Pixel,
+    /// The pixel whose depth gave the centre point `P` (the centre itself unless it had no depth).
+    pub centre_depth_px: Pixel,
+    /// `P` in the camera frame.
+    pub centre_point: Point3,
+    /// De-projected region points.
+    pub raw_points: usize,
+    /// Points after voxel down-sampling.
+    pub voxel_points: usize,
+    /// The filtered cloud, camera frame.
+    pub cloud: Vec<Point3>,
+    /// The N cloud points nearest `P`, ordered by (distance², index).
+    pub candidates: Vec<u32>,
+}
+
+/// A proposed grasp.
+#[derive(Debug, Clone)]
+pub struct GraspEstimate {
+    /// The strategy that chose it.
+    pub strategy: Strategy,
+    /// The chosen cloud point, its neighbourhood and surface variation.
+    pub chosen: Scored,
+    /// The grasp and pre-grasp poses.
+    pub pose: GraspPose,
+    /// The intermediate results.
+    pub stages: Stages,
+}
+
+impl GraspEstimate {
+    /// Runs the whole pipeline on one frame. `depth` and `mask` must have the camera's size
+    /// (the loaders check this).
+    pub fn compute(
+        depth: &DepthImage,
+        mask: &Mask,
+        camera: &CameraModel,
+        strategy: Strategy,
+        params: &GraspParams,
+    ) -> Result<Self, NoGrasp> {
+        let stages = Stages::compute(depth, mask, camera, params)?;
+        let index = CloudIndex::new(&stages.cloud);
+        let n = params.neighbourhood;
+        let chosen = match strategy {
+            Strategy::Ours => best_by_surface_variation(&index, &stages.candidates, n),
+            Strategy::OnlyCentering { seed } => {
+                let pick = stages.candidates[(splitmix64(seed) % stages.candidates.len() as u64) as usize];
+                Some(index.score(pick, n))
+            }
+            Strategy::OnlySurfaceVariation => {
+                let all: Vec<u32> = (0..stages.cloud.len() as u32).collect();
+                best_by_surface_variation(&index, &all, n)
+            }
+            Strategy::Centroid => {
+                let c = centroid(&stages.cloud).expect("the filtered cloud is not empty");
+                Some(index.score(index.nearest(&c, 1)[0], n))
+            }
+        }
+        .expect("the filtered cloud is not empty, so there is at least one candidate");
+        let point = stages.cloud[chosen.index as usize];
+        let pose = grasp_pose(&point, &chosen.pca, &camera.extrinsics, params.pre_grasp_offset);
+        Ok(Self { strategy, chosen, pose, stages })
+    }
+}
+
+impl Stages {
+    /// Stages 1–4 up to the candidate list: everything every strategy shares.
+    pub fn compute(depth: &DepthImage, mask: &Mask, camera: &CameraModel, params: &GraspParams) -> Result<Self, NoGrasp> {
+        let clustering = extract_largest_cluster(mask, params.cluster_distance).ok_or(NoGrasp::EmptyMask)?;
+        let region = clustering.dilated;
+        let skeleton = skeletonize(&region);
+        let centre_px = skeleton_centre(&skeleton)
+            .or_else(|| fallback_centre(&region))
+            .expect("a dilated non-empty cluster is not empty");
+
+        let raw = deproject_region(depth, camera, &region);
+        if raw.is_empty() {
+            return Err(NoGrasp::NoValidDepth);
+        }
+        let centre_depth_px = nearest_pixel_with_depth(&region, depth, centre_px).ok_or(NoGrasp::NoValidDepth)?;
+        let centre_point = camera
+            .deproject(centre_depth_px.u, centre_depth_px.v, depth.at(centre_depth_px))
+            .expect("the pixel was chosen for having depth");
+
+        let voxels = voxel_down_sample(&raw, params.cloud.voxel_size);
+        let cloud = radius_outlier_removal(&voxels, params.cloud.outlier_radius, params.cloud.outlier_min_points);
+        if cloud.is_empty() {
+            return Err(NoGrasp::NoPointsAfterOutlierRemoval);
+        }
+        let candidates = CloudIndex::new(&cloud).nearest(&centre_point, params.candidates);
+        Ok(Self {
+            clusters: clustering.clusters,
+            cluster_pixels: clustering.cluster_pixels,
+            skeleton,
+            centre_px,
+            centre_depth_px,
+            centre_point,
+            raw_points: raw.len(),
+            voxel_points: voxels.len(),
+            cloud,
+            candidates,
+            region,
+        })
+    }
+}
+
+/// `centre` if it has depth, else the region pixel with depth nearest to it (squared pixel
+/// distance, ties row-major).
+fn nearest_pixel_with_depth(region: &Mask, depth: &DepthImage, centre: Pixel) -> Option<Pixel> {
+    if depth.at(centre) != 0 {
+        return Some(centre);
+    }
+    region
+        .pixels()
+        .filter(|&p| depth.at(p) != 0)
+        .min_by_key(|p| (p.distance_squared(&centre), *p))
+}
