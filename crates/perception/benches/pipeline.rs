@@ -35,9 +35,13 @@ fn stages(c: &mut Criterion) {
     );
 
     let mut g = c.benchmark_group("stage");
-    g.bench_function("cluster_labels", |b| b.iter(|| ClusterLabels::compute(black_box(&mask), params.cluster_distance)));
+    g.bench_function("cluster_labels", |b| {
+        b.iter(|| ClusterLabels::compute(black_box(&mask), params.cluster_distance))
+    });
     let clustering = extract_largest_cluster(&mask, params.cluster_distance).unwrap();
-    g.bench_function("cluster_largest_and_dilate", |b| b.iter(|| extract_largest_cluster(black_box(&mask), params.cluster_distance)));
+    g.bench_function("cluster_largest_and_dilate", |b| {
+        b.iter(|| extract_largest_cluster(black_box(&mask), params.cluster_distance))
+    });
     g.bench_function("dilate", |b| b.iter(|| dilate_3x3(black_box(&clustering.cluster))));
     g.bench_function("skeletonize", |b| b.iter(|| skeletonize(black_box(&s.region))));
     g.bench_function("skeleton_centre", |b| b.iter(|| skeleton_centre(black_box(&s.skeleton))));
@@ -46,7 +50,9 @@ fn stages(c: &mut Criterion) {
     g.bench_function("voxel_down_sample", |b| b.iter(|| voxel_down_sample(black_box(&raw), params.cloud.voxel_size)));
     let voxels = voxel_down_sample(&raw, params.cloud.voxel_size);
     g.bench_function("radius_outlier_removal", |b| {
-        b.iter(|| radius_outlier_removal(black_box(&voxels), params.cloud.outlier_radius, params.cloud.outlier_min_points))
+        b.iter(|| {
+            radius_outlier_removal(black_box(&voxels), params.cloud.outlier_radius, params.cloud.outlier_min_points)
+        })
     });
     g.bench_function("surface_variation_candidates", |b| {
         b.iter(|| {
@@ -62,7 +68,9 @@ fn stages(c: &mut Criterion) {
     g.finish();
 
     let mut g = c.benchmark_group("post_processing");
-    for strategy in [Strategy::Ours, Strategy::OnlyCentering { seed: 0 }, Strategy::Centroid, Strategy::OnlySurfaceVariation] {
+    for strategy in
+        [Strategy::Ours, Strategy::OnlyCentering { seed: 0 }, Strategy::Centroid, Strategy::OnlySurfaceVariation]
+    {
         g.bench_function(strategy.name(), |b| {
             b.iter(|| GraspEstimate::compute(depth, black_box(&mask), camera, strategy, &params).unwrap())
         });

@@ -140,7 +140,12 @@ impl GraspEstimate {
 
 impl Stages {
     /// Stages 1–4 up to the candidate list: everything every strategy shares.
-    pub fn compute(depth: &DepthImage, mask: &Mask, camera: &CameraModel, params: &GraspParams) -> Result<Self, NoGrasp> {
+    pub fn compute(
+        depth: &DepthImage,
+        mask: &Mask,
+        camera: &CameraModel,
+        params: &GraspParams,
+    ) -> Result<Self, NoGrasp> {
         let clustering = extract_largest_cluster(mask, params.cluster_distance).ok_or(NoGrasp::EmptyMask)?;
         let region = clustering.dilated;
         let skeleton = skeletonize(&region);
@@ -185,8 +190,5 @@ fn nearest_pixel_with_depth(region: &Mask, depth: &DepthImage, centre: Pixel) ->
     if depth.at(centre) != 0 {
         return Some(centre);
     }
-    region
-        .pixels()
-        .filter(|&p| depth.at(p) != 0)
-        .min_by_key(|p| (p.distance_squared(&centre), *p))
+    region.pixels().filter(|&p| depth.at(p) != 0).min_by_key(|p| (p.distance_squared(&centre), *p))
 }

@@ -54,7 +54,8 @@ impl fmt::Display for Strategy {
 impl FromStr for Strategy {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        Self::from_name(s, 0).ok_or_else(|| format!("unknown strategy '{s}' (expected one of {})", Self::NAMES.join(", ")))
+        Self::from_name(s, 0)
+            .ok_or_else(|| format!("unknown strategy '{s}' (expected one of {})", Self::NAMES.join(", ")))
     }
 }
 

@@ -39,7 +39,7 @@ fn fold_scene(crease_u: f64, height: f64, half_width: f64, scale: f64) -> (Depth
 #[test]
 fn grasp_point_lands_on_the_crease() {
     let scale = 0.0001; // 0.1 mm depth units, so quantisation does not fake wrinkles
-    // Creases within the reach of the N = 50 candidates around the centre (about 12 mm at 3 mm voxels).
+                        // Creases within the reach of the N = 50 candidates around the centre (about 12 mm at 3 mm voxels).
     for crease_u in [316.0, 323.5, 325.0] {
         let (depth, mask) = fold_scene(crease_u, 0.02, 40.0, scale);
         let cam = camera(scale);
@@ -47,7 +47,12 @@ fn grasp_point_lands_on_the_crease() {
         let p = est.pose.position_camera;
         // The crease in the camera frame at the grasp's depth.
         let crease_x = (crease_u - cam.cx) * p.z / cam.fx;
-        assert!((p.x - crease_x).abs() < 0.005, "crease at u={crease_u}: grasp x {:.4} vs crease x {:.4}", p.x, crease_x);
+        assert!(
+            (p.x - crease_x).abs() < 0.005,
+            "crease at u={crease_u}: grasp x {:.4} vs crease x {:.4}",
+            p.x,
+            crease_x
+        );
         // Around a symmetric ridge the region's normal is the viewing direction.
         assert!(est.pose.approach.z > 0.9, "approach {:?}", est.pose.approach);
         assert!(est.chosen.surface_variation > 0.0);

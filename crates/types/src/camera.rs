@@ -59,8 +59,8 @@ impl CameraModel {
 
     /// Reads a camera YAML file.
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
         Self::from_yaml_str(&text, path)
     }
 
@@ -139,7 +139,12 @@ impl RawCamera {
         if k.rows != 3 || k.cols != 3 || k.data.len() != 9 {
             return Err(err(
                 "camera_matrix",
-                format!("camera_matrix must be 3x3 with 9 values, got rows {} cols {} and {} values", k.rows, k.cols, k.data.len()),
+                format!(
+                    "camera_matrix must be 3x3 with 9 values, got rows {} cols {} and {} values",
+                    k.rows,
+                    k.cols,
+                    k.data.len()
+                ),
             ));
         }
         let (fx, cx, fy, cy) = (k.data[0], k.data[2], k.data[4], k.data[5]);
@@ -170,7 +175,10 @@ impl RawCamera {
                 let [x, y, z, w] = e.rotation_xyzw.unwrap_or([0.0, 0.0, 0.0, 1.0]);
                 let q = Quaternion::new(w, x, y, z);
                 if !(t.iter().chain([x, y, z, w].iter()).all(|v| v.is_finite()) && q.norm() > 1e-12) {
-                    return Err(err("extrinsics", "extrinsics need a finite translation and a nonzero rotation_xyzw".into()));
+                    return Err(err(
+                        "extrinsics",
+                        "extrinsics need a finite translation and a nonzero rotation_xyzw".into(),
+                    ));
                 }
                 Pose { translation: Vector3::from(t), rotation: UnitQuaternion::from_quaternion(q) }
             }

@@ -100,7 +100,8 @@ mod tests {
 
     #[test]
     fn pca_of_a_flat_patch_has_the_plane_normal_first() {
-        let pts: Vec<Point3> = (0..25).map(|i| Point3::new((i % 5) as f64 * 0.01, (i / 5) as f64 * 0.02, 0.5)).collect();
+        let pts: Vec<Point3> =
+            (0..25).map(|i| Point3::new((i % 5) as f64 * 0.01, (i / 5) as f64 * 0.02, 0.5)).collect();
         let pca = Pca::of(&pts).unwrap();
         assert!(pca.eigenvalues[0].abs() < 1e-15);
         assert!(pca.eigenvalues[0] <= pca.eigenvalues[1] && pca.eigenvalues[1] <= pca.eigenvalues[2]);

@@ -75,9 +75,7 @@ pub fn decode_png(bytes: &[u8]) -> Result<DecodedPng, String> {
         png::ColorType::Indexed => return Err("indexed PNG could not be expanded".into()),
     };
     let samples = match info.bit_depth {
-        png::BitDepth::Sixteen => {
-            Samples::U16(buf.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]])).collect())
-        }
+        png::BitDepth::Sixteen => Samples::U16(buf.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]])).collect()),
         _ => Samples::U8(buf),
     };
     Ok(DecodedPng { width: info.width, height: info.height, channels, samples })

@@ -45,10 +45,10 @@ pub fn dilate_3x3(mask: &Mask) -> Mask {
     // Horizontal then vertical max: separable, two passes over the image.
     let mut horizontal = vec![0u8; w * h];
     for (src, dst) in mask.data.chunks_exact(w).zip(horizontal.chunks_exact_mut(w)) {
-        for u in 0..w {
+        for (u, out) in dst.iter_mut().enumerate() {
             let lo = u.saturating_sub(1);
             let hi = (u + 1).min(w - 1);
-            dst[u] = src[lo..=hi].iter().any(|&b| b != 0) as u8;
+            *out = src[lo..=hi].iter().any(|&b| b != 0) as u8;
         }
     }
     for v in 0..h {
@@ -148,14 +148,9 @@ impl ClusterLabels {
             }
         }
         let keep = best as u32;
-        Mask::from_pixels(
-            self.width,
-            self.height,
-            self.labels().filter(|&(_, r)| r == keep).map(|(p, _)| p),
-        )
+        Mask::from_pixels(self.width, self.height, self.labels().filter(|&(_, r)| r == keep).map(|(p, _)| p))
     }
 }
-
 
 /// Pixel offsets within the link distance that come earlier in a raster scan.
 struct LinkOffsets {

@@ -85,7 +85,8 @@ fn labels_equal_brute_force_single_linkage() {
         let (w, h) = (rng.below(40) as u32 + 1, rng.below(40) as u32 + 1);
         let mask = random_mask(&mut rng, w, h);
         let pixels: Vec<Pixel> = mask.pixels().collect();
-        let threshold = if case % 4 == 3 { [1.5, 2.0, 3.0, 7.3][rng.below(4) as usize] } else { DEFAULT_DISTANCE_THRESHOLD };
+        let threshold =
+            if case % 4 == 3 { [1.5, 2.0, 3.0, 7.3][rng.below(4) as usize] } else { DEFAULT_DISTANCE_THRESHOLD };
         let Some(labels) = ClusterLabels::compute(&mask, threshold) else {
             assert!(pixels.is_empty());
             continue;
@@ -95,7 +96,10 @@ fn labels_equal_brute_force_single_linkage() {
         assert_eq!(ours.len(), pixels.len());
         for (i, (p, root)) in ours.iter().enumerate() {
             assert_eq!(*p, pixels[i]);
-            assert_eq!(*root as usize, expected[i], "case {case}: pixel {p:?} in a {w}x{h} mask, threshold {threshold}");
+            assert_eq!(
+                *root as usize, expected[i],
+                "case {case}: pixel {p:?} in a {w}x{h} mask, threshold {threshold}"
+            );
         }
     }
 }
@@ -138,7 +142,11 @@ fn dilation_equals_the_definition() {
                 let any = (-1..=1).any(|dv: i64| {
                     (-1..=1).any(|du: i64| {
                         let (qu, qv) = (u + du, v + dv);
-                        qu >= 0 && qv >= 0 && qu < w as i64 && qv < h as i64 && mask.get(Pixel::new(qu as u32, qv as u32))
+                        qu >= 0
+                            && qv >= 0
+                            && qu < w as i64
+                            && qv < h as i64
+                            && mask.get(Pixel::new(qu as u32, qv as u32))
                     })
                 });
                 assert_eq!(d.get(Pixel::new(u as u32, v as u32)), any);

@@ -56,7 +56,10 @@ proptest! {
 fn a_flat_patch_seen_from_above_is_approached_straight_down() {
     // Camera 0.75 m above the base looking down (180° about X); a horizontal patch on the table,
     // long along the camera's x.
-    let ext = Pose { translation: Vector3::new(0.5, 0.0, 0.75), rotation: UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0) };
+    let ext = Pose {
+        translation: Vector3::new(0.5, 0.0, 0.75),
+        rotation: UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+    };
     let centre = Point3::new(0.02, -0.01, 0.7);
     let pts = region(centre, [0.08, 0.02, 0.0], [0.0, 0.0, 0.0], 50, 3);
     let g = grasp_pose(&centre, &Pca::of(&pts).unwrap(), &ext, 0.05);

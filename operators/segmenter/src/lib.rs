@@ -34,7 +34,10 @@ impl Segmenter for MaskFile {
         if (mask.width, mask.height) != (depth.width, depth.height) {
             return Err(InputError::new(
                 &self.path,
-                format!("mask is {}x{} but the depth image is {}x{}", mask.width, mask.height, depth.width, depth.height),
+                format!(
+                    "mask is {}x{} but the depth image is {}x{}",
+                    mask.width, mask.height, depth.width, depth.height
+                ),
             ));
         }
         Ok(mask)

@@ -94,4 +94,3 @@ pub fn skeletonize(mask: &Mask) -> Mask {
     }
     out
 }
-

@@ -249,7 +249,8 @@ mod tests {
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         for spread in [0.03, 0.3, 50.0] {
-            let mut pts: Vec<Point3> = (0..600).map(|_| Point3::new(r() * spread, r() * spread * 0.5, r() * 0.02)).collect();
+            let mut pts: Vec<Point3> =
+                (0..600).map(|_| Point3::new(r() * spread, r() * spread * 0.5, r() * 0.02)).collect();
             pts.push(Point3::new(1e6, 0.0, 0.0)); // forces the sorted grid for the widest case
             let brute: Vec<Point3> = pts
                 .iter()

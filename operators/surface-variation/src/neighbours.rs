@@ -76,7 +76,8 @@ mod tests {
     use super::*;
 
     fn brute(points: &[Point3], q: &Point3, k: usize) -> Vec<u32> {
-        let mut all: Vec<(f64, u32)> = points.iter().enumerate().map(|(i, p)| (distance_squared(q, p), i as u32)).collect();
+        let mut all: Vec<(f64, u32)> =
+            points.iter().enumerate().map(|(i, p)| (distance_squared(q, p), i as u32)).collect();
         all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         all.into_iter().take(k).map(|r| r.1).collect()
     }
@@ -84,7 +85,8 @@ mod tests {
     #[test]
     fn equals_brute_force_including_ties_on_a_lattice() {
         // A flat lattice: many equal distances and many equal coordinates on an axis.
-        let pts: Vec<Point3> = (0..400).map(|i| Point3::new((i % 20) as f64 * 0.003, (i / 20) as f64 * 0.003, 0.7)).collect();
+        let pts: Vec<Point3> =
+            (0..400).map(|i| Point3::new((i % 20) as f64 * 0.003, (i / 20) as f64 * 0.003, 0.7)).collect();
         let idx = CloudIndex::new(&pts);
         for (qi, k) in [(0usize, 1usize), (210, 50), (399, 9), (57, 400), (57, 1000), (123, 4)] {
             assert_eq!(idx.nearest(&pts[qi], k), brute(&pts, &pts[qi], k), "query {qi} k {k}");

@@ -24,7 +24,8 @@ impl CloudIndex<'_> {
         let mut neighbourhood = self.nearest(&self.points()[index as usize], n);
         neighbourhood.sort_unstable();
         let pts = self.points();
-        let pca = Pca::of(neighbourhood.iter().map(|&i| &pts[i as usize])).expect("a neighbourhood holds at least the point itself");
+        let pca = Pca::of(neighbourhood.iter().map(|&i| &pts[i as usize]))
+            .expect("a neighbourhood holds at least the point itself");
         Scored { index, surface_variation: pca.surface_variation(), neighbourhood, pca }
     }
 }
@@ -37,7 +38,10 @@ pub fn best_by_surface_variation(index: &CloudIndex<'_>, candidates: &[u32], n: 
         let s = index.score(c, n);
         let better = match &best {
             None => true,
-            Some(b) => s.surface_variation > b.surface_variation || (s.surface_variation == b.surface_variation && s.index < b.index),
+            Some(b) => {
+                s.surface_variation > b.surface_variation
+                    || (s.surface_variation == b.surface_variation && s.index < b.index)
+            }
         };
         if better {
             best = Some(s);

@@ -134,7 +134,10 @@ impl GraspReport {
                 closing: arr(&pose.closing),
                 surface_variation: e.chosen.surface_variation,
             },
-            pre_grasp: PoseJson { position: arr(&pose.pre_grasp.translation), rotation_xyzw: pose.pre_grasp.rotation_xyzw() },
+            pre_grasp: PoseJson {
+                position: arr(&pose.pre_grasp.translation),
+                rotation_xyzw: pose.pre_grasp.rotation_xyzw(),
+            },
             debug: debug.then(|| DebugJson {
                 clusters: s.clusters,
                 region_pixels: s.region.count(),
