@@ -1,0 +1,159 @@
+//! `garmentflow grasp` as a user runs it: exit codes, the JSON contract and error messages.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use garmentflow_types::png_io::{write_gray16, write_gray8};
+
+const CAMERA: &str = "image_width: 64\nimage_height: 48\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [400.0, 0.0, 32.0, 0.0, 400.0, 24.0, 0.0, 0.0, 1.0]\ndistortion_model: plumb_bob\ndistortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}\n";
+
+struct Scratch(PathBuf);
+impl Scratch {
+    fn new(name: &str) -> Self {
+        let dir = std::env::temp_dir().join(format!("gf-cli-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        Self(dir)
+    }
+    fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        std::fs::remove_dir_all(&self.0).ok();
+    }
+}
+
+fn grasp(depth: &Path, mask: &Path, camera: &Path, extra: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .arg("grasp")
+        .arg("--depth")
+        .arg(depth)
+        .arg("--mask")
+        .arg(mask)
+        .arg("--camera")
+        .arg(camera)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A 64×48 scene: a bumpy surface at ~0.5 m and a mask band of `band` rows.
+fn scene(s: &Scratch, band: std::ops::Range<u32>, depth_value: impl Fn(u32, u32) -> u16) -> (PathBuf, PathBuf, PathBuf) {
+    let (w, h) = (64, 48);
+    let depth: Vec<u16> = (0..h).flat_map(|v| (0..w).map(move |u| (u, v))).map(|(u, v)| depth_value(u, v)).collect();
+    let mask: Vec<u8> =
+        (0..h).flat_map(|v| (0..w).map(move |u| (u, v))).map(|(u, v)| if band.contains(&v) && u > 8 && u < 56 { 255 } else { 0 }).collect();
+    let (d, m, c) = (s.path("depth.png"), s.path("mask.png"), s.path("camera.yaml"));
+    write_gray16(&d, w, h, &depth).unwrap();
+    write_gray8(&m, w, h, &mask).unwrap();
+    std::fs::write(&c, CAMERA).unwrap();
+    (d, m, c)
+}
+
+fn bumpy(u: u32, v: u32) -> u16 {
+    (500.0 + 8.0 * ((u as f64) * 0.4).sin() * ((v as f64) * 0.3).cos()) as u16
+}
+
+#[test]
+fn prints_the_documented_json_for_every_strategy() {
+    let s = Scratch::new("ok");
+    let (d, m, c) = scene(&s, 18..30, bumpy);
+    for strategy in ["ours", "only-centering", "only-surface-variation", "centroid"] {
+        let out = grasp(&d, &m, &c, &["--strategy", strategy, "--seed", "3"]);
+        assert!(out.status.success(), "{strategy}: {}", stderr(&out));
+        let text = String::from_utf8(out.stdout).unwrap();
+        assert_eq!(text.lines().count(), 1, "one JSON object on one line");
+        let j: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(j["strategy"], strategy);
+        assert_eq!(j["cluster_pixels"], 47 * 12);
+        assert!(j["skeleton_pixels"].as_u64().unwrap() > 0);
+        assert_eq!(j["center_px"].as_array().unwrap().len(), 2);
+        for key in ["position_camera", "position", "approach", "closing"] {
+            assert_eq!(j["grasp"][key].as_array().unwrap().len(), 3, "{key}");
+        }
+        let q: Vec<f64> = j["grasp"]["rotation_xyzw"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        assert!((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-9 && q[3] >= 0.0);
+        assert_eq!(j["pre_grasp"]["rotation_xyzw"], j["grasp"]["rotation_xyzw"]);
+        // Identity extrinsics: world = camera frame.
+        assert_eq!(j["grasp"]["position"], j["grasp"]["position_camera"]);
+        assert!(j.get("debug").is_none());
+    }
+    let out = grasp(&d, &m, &c, &["--debug"]);
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(j["debug"]["candidates"].as_array().unwrap().len(), 50);
+    assert_eq!(j["debug"]["neighbourhood"].as_array().unwrap().len(), 50);
+}
+
+#[test]
+fn no_grasp_exits_2_with_one_line() {
+    let s = Scratch::new("nograsp");
+    let (d, m, c) = scene(&s, 0..0, bumpy);
+    let out = grasp(&d, &m, &c, &[]);
+    assert_eq!((out.status.code(), stderr(&out).as_str()), (Some(2), "error: empty mask\n"));
+
+    let (d, m, c) = scene(&s, 18..30, |_, _| 0);
+    let out = grasp(&d, &m, &c, &[]);
+    assert_eq!((out.status.code(), stderr(&out).as_str()), (Some(2), "error: no valid depth in cluster\n"));
+
+    // Depth on a sparse checkerboard of single pixels 6 px apart: every point is an outlier.
+    let (d, m, c) = scene(&s, 18..30, |u, v| if u % 6 == 0 && v % 6 == 0 { 500 } else { 0 });
+    let out = grasp(&d, &m, &c, &[]);
+    assert_eq!(
+        (out.status.code(), stderr(&out).as_str()),
+        (Some(2), "error: no points left after radius outlier removal\n")
+    );
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn bad_inputs_exit_1_naming_the_file() {
+    let s = Scratch::new("bad");
+    let (d, m, c) = scene(&s, 18..30, bumpy);
+    let check = |out: Output, needles: &[&str]| {
+        let e = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{e}");
+        assert_eq!(e.lines().count(), 1, "one line: {e}");
+        assert!(e.starts_with("error: "), "{e}");
+        for n in needles {
+            assert!(e.contains(n), "'{n}' missing from: {e}");
+        }
+    };
+    check(grasp(&s.path("missing.png"), &m, &c, &[]), &["missing.png"]);
+
+    // Depth that is 8-bit, or the mask as depth.
+    check(grasp(&m, &m, &c, &[]), &["mask.png", "16-bit"]);
+
+    // Size mismatch between mask and depth.
+    let small = s.path("small.png");
+    write_gray8(&small, 32, 48, &[0; 32 * 48]).unwrap();
+    check(grasp(&d, &small, &c, &[]), &["small.png", "32x48", "64x48"]);
+
+    // Camera size different from the depth image.
+    let cam2 = s.path("cam640.yaml");
+    std::fs::write(&cam2, CAMERA.replace("image_width: 64", "image_width: 640")).unwrap();
+    check(grasp(&d, &m, &cam2, &[]), &["depth.png", "640x48"]);
+
+    // Malformed YAML, and an unknown key: the line is named.
+    let bad = s.path("bad.yaml");
+    std::fs::write(&bad, CAMERA.replace("distortion_model: plumb_bob", "distortion_model: [plumb_bob")).unwrap();
+    check(grasp(&d, &m, &bad, &[]), &["bad.yaml:"]);
+    std::fs::write(&bad, CAMERA.replace("image_height: 48", "image_height: 48\nfocal_length: 3")).unwrap();
+    check(grasp(&d, &m, &bad, &[]), &["bad.yaml:3:", "focal_length"]);
+
+    // Corrupt PNG.
+    let corrupt = s.path("corrupt.png");
+    let mut bytes = std::fs::read(&d).unwrap();
+    bytes.truncate(bytes.len() / 2);
+    std::fs::write(&corrupt, bytes).unwrap();
+    check(grasp(&corrupt, &m, &c, &[]), &["corrupt.png"]);
+
+    // A strategy that does not exist.
+    let out = grasp(&d, &m, &c, &["--strategy", "nearest"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("nearest"));
+}
