@@ -13,7 +13,7 @@ use garmentflow_pose::grasp_pose;
 use garmentflow_segmenter::read_mask_png;
 use garmentflow_skeletoniser::{skeleton_centre, skeletonize};
 use garmentflow_surface_variation::{
-    best_by_surface_variation, deproject_region, radius_outlier_removal, voxel_down_sample, CloudIndex,
+    best_by_surface_variation, deproject_region, nearest_by_scan, radius_outlier_removal, voxel_down_sample,
 };
 
 fn stages(c: &mut Criterion) {
@@ -56,13 +56,11 @@ fn stages(c: &mut Criterion) {
     });
     g.bench_function("surface_variation_candidates", |b| {
         b.iter(|| {
-            let index = CloudIndex::new(black_box(&s.cloud));
-            let candidates = index.nearest(&s.centre_point, params.candidates);
-            best_by_surface_variation(&index, &candidates, params.neighbourhood)
+            let candidates = nearest_by_scan(black_box(&s.cloud), &s.centre_point, params.candidates);
+            best_by_surface_variation(&s.index_around_centre(), &candidates, params.neighbourhood)
         })
     });
-    let index = CloudIndex::new(&s.cloud);
-    let best = best_by_surface_variation(&index, &s.candidates, params.neighbourhood).unwrap();
+    let best = best_by_surface_variation(&s.index_around_centre(), &s.candidates, params.neighbourhood).unwrap();
     let point = s.cloud[best.index as usize];
     g.bench_function("pose", |b| b.iter(|| grasp_pose(black_box(&point), &best.pca, &camera.extrinsics, 0.05)));
     g.finish();

@@ -6,8 +6,8 @@ use garmentflow_clusterer::{extract_largest_cluster, DEFAULT_DISTANCE_THRESHOLD}
 use garmentflow_pose::{grasp_pose, GraspPose, DEFAULT_PRE_GRASP_OFFSET};
 use garmentflow_skeletoniser::{fallback_centre, skeleton_centre, skeletonize};
 use garmentflow_surface_variation::{
-    best_by_surface_variation, centroid, deproject_region, radius_outlier_removal, voxel_down_sample, CloudIndex,
-    CloudParams, Scored,
+    best_by_surface_variation, centroid, deproject_region, nearest_by_scan, radius_outlier_removal, voxel_down_sample,
+    CloudIndex, CloudParams, Scored,
 };
 use garmentflow_types::{CameraModel, DepthImage, Mask, Pixel, Point3};
 
@@ -114,21 +114,21 @@ impl GraspEstimate {
         params: &GraspParams,
     ) -> Result<Self, NoGrasp> {
         let stages = Stages::compute(depth, mask, camera, params)?;
-        let index = CloudIndex::new(&stages.cloud);
+        let cloud = &stages.cloud;
         let n = params.neighbourhood;
         let chosen = match strategy {
-            Strategy::Ours => best_by_surface_variation(&index, &stages.candidates, n),
+            Strategy::Ours => best_by_surface_variation(&stages.index_around_centre(), &stages.candidates, n),
             Strategy::OnlyCentering { seed } => {
                 let pick = stages.candidates[(splitmix64(seed) % stages.candidates.len() as u64) as usize];
-                Some(index.score(pick, n))
+                Some(stages.index_around_centre().score(pick, n))
             }
             Strategy::OnlySurfaceVariation => {
-                let all: Vec<u32> = (0..stages.cloud.len() as u32).collect();
-                best_by_surface_variation(&index, &all, n)
+                let all: Vec<u32> = (0..cloud.len() as u32).collect();
+                best_by_surface_variation(&CloudIndex::new(cloud), &all, n)
             }
             Strategy::Centroid => {
-                let c = centroid(&stages.cloud).expect("the filtered cloud is not empty");
-                Some(index.score(index.nearest(&c, 1)[0], n))
+                let c = centroid(cloud).expect("the filtered cloud is not empty");
+                Some(CloudIndex::new(cloud).score(nearest_by_scan(cloud, &c, 1)[0], n))
             }
         }
         .expect("the filtered cloud is not empty, so there is at least one candidate");
@@ -167,7 +167,7 @@ impl Stages {
         if cloud.is_empty() {
             return Err(NoGrasp::NoPointsAfterOutlierRemoval);
         }
-        let candidates = CloudIndex::new(&cloud).nearest(&centre_point, params.candidates);
+        let candidates = nearest_by_scan(&cloud, &centre_point, params.candidates);
         Ok(Self {
             clusters: clustering.clusters,
             cluster_pixels: clustering.cluster_pixels,
@@ -181,6 +181,17 @@ impl Stages {
             candidates,
             region,
         })
+    }
+}
+
+impl Stages {
+    /// A neighbour index over the part of the cloud the candidates and their neighbourhoods can
+    /// reach: three times the distance from `P` to the farthest candidate. It is exact regardless
+    /// (queries that reach outside fall back to a full scan) and far cheaper than a tree over the
+    /// whole cloud.
+    pub fn index_around_centre(&self) -> CloudIndex<'_> {
+        let farthest = self.candidates.last().map_or(0.0, |&i| (self.cloud[i as usize] - self.centre_point).norm());
+        CloudIndex::around(&self.cloud, &self.centre_point, 3.0 * farthest + 1e-9)
     }
 }
 

@@ -37,6 +37,62 @@ impl PartialOrd for Pixel {
     }
 }
 
+/// A horizontal run of set pixels: row `v`, columns `u0..u1` (end exclusive).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Run {
+    /// Row.
+    pub v: u32,
+    /// First column of the run.
+    pub u0: u32,
+    /// One past the last column.
+    pub u1: u32,
+}
+
+impl Run {
+    /// Number of pixels in the run.
+    pub fn len(&self) -> u32 {
+        self.u1 - self.u0
+    }
+
+    /// Whether the run is empty (never true for runs produced by [`Mask::runs`]).
+    pub fn is_empty(&self) -> bool {
+        self.u1 == self.u0
+    }
+}
+
+/// Iterator over the runs of one row, skipping clear bytes eight at a time.
+struct RowRuns<'a> {
+    row: &'a [u8],
+    v: u32,
+    at: usize,
+}
+
+impl Iterator for RowRuns<'_> {
+    type Item = Run;
+
+    fn next(&mut self) -> Option<Run> {
+        let row = self.row;
+        let mut i = self.at;
+        // Skip whole zero words, then single bytes.
+        while i + 8 <= row.len() && u64::from_ne_bytes(row[i..i + 8].try_into().unwrap()) == 0 {
+            i += 8;
+        }
+        while i < row.len() && row[i] == 0 {
+            i += 1;
+        }
+        if i >= row.len() {
+            self.at = row.len();
+            return None;
+        }
+        let start = i;
+        while i < row.len() && row[i] != 0 {
+            i += 1;
+        }
+        self.at = i;
+        Some(Run { v: self.v, u0: start as u32, u1: i as u32 })
+    }
+}
+
 /// A 16-bit depth image: raw sensor units, metres = value × depth_scale, 0 = no data.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct DepthImage {
@@ -113,36 +169,44 @@ impl Mask {
 
     /// Inclusive bounding box `(u0, v0, u1, v1)` of the set pixels; `None` when none is set.
     pub fn bounding_box(&self) -> Option<(u32, u32, u32, u32)> {
-        let w = self.width as usize;
-        if w == 0 {
-            return None;
-        }
-        let (mut u0, mut v0, mut u1, mut v1) = (usize::MAX, usize::MAX, 0, 0);
-        for (v, row) in self.data.chunks_exact(w).enumerate() {
-            if let Some(first) = row.iter().position(|&b| b != 0) {
-                let last = row.iter().rposition(|&b| b != 0).unwrap_or(first);
-                u0 = u0.min(first);
-                u1 = u1.max(last);
-                v0 = v0.min(v);
-                v1 = v;
-            }
-        }
-        (u0 != usize::MAX).then_some((u0 as u32, v0 as u32, u1 as u32, v1 as u32))
+        self.runs().fold(None, |b, r| {
+            let (u0, v0, u1, _) = b.unwrap_or((u32::MAX, r.v, 0, 0));
+            Some((u0.min(r.u0), v0, u1.max(r.u1 - 1), r.v))
+        })
     }
 
     /// Number of set pixels.
     pub fn count(&self) -> usize {
-        self.data.iter().filter(|&&b| b != 0).count()
+        // Eight bytes at a time: the high bit of each byte of `t` is set iff that byte is nonzero.
+        const LOW7: u64 = 0x7F7F_7F7F_7F7F_7F7F;
+        let words = self.data.chunks_exact(8);
+        let tail = words.remainder().iter().filter(|&&b| b != 0).count();
+        words
+            .map(|w| {
+                let w = u64::from_ne_bytes(w.try_into().unwrap());
+                let t = ((w & LOW7).wrapping_add(LOW7) | w) & !LOW7;
+                t.count_ones() as usize
+            })
+            .sum::<usize>()
+            + tail
     }
 
     /// The set pixels in row-major order.
     pub fn pixels(&self) -> impl Iterator<Item = Pixel> + '_ {
-        let w = self.width as usize;
-        self.data
-            .iter()
-            .enumerate()
-            .filter(|(_, &b)| b != 0)
-            .map(move |(i, _)| Pixel::new((i % w) as u32, (i / w) as u32))
+        self.runs().flat_map(|r| (r.u0..r.u1).map(move |u| Pixel::new(u, r.v)))
+    }
+
+    /// Horizontal runs of set pixels in row-major order. Masks of garment regions are a few
+    /// hundred runs in a 640×480 image, so run-based stages skip the empty background quickly.
+    pub fn runs(&self) -> impl Iterator<Item = Run> + '_ {
+        let w = self.width.max(1) as usize;
+        self.data.chunks_exact(w).enumerate().flat_map(|(v, row)| RowRuns { row, v: v as u32, at: 0 })
+    }
+
+    /// Sets the pixels of a run (which must lie inside the image).
+    pub fn fill_run(&mut self, run: Run) {
+        let start = run.v as usize * self.width as usize;
+        self.data[start + run.u0 as usize..start + run.u1 as usize].fill(1);
     }
 
     /// Renders the mask as text, one row per line, `1` for set and `0` for clear (for tests and debugging).
@@ -196,5 +260,12 @@ mod tests {
         assert_eq!(m.pixels().next(), Some(Pixel::new(1, 0)));
         assert_eq!(m.bounding_box(), Some((0, 0, 2, 1)));
         assert_eq!(Mask::empty(3, 3).bounding_box(), None);
+        let wide = Mask::from_text("0110000000111\n1000000000000\n").unwrap();
+        let runs: Vec<(u32, u32, u32)> = wide.runs().map(|r| (r.v, r.u0, r.u1)).collect();
+        assert_eq!(runs, vec![(0, 1, 3), (0, 10, 13), (1, 0, 1)]);
+        assert_eq!(wide.pixels().count(), wide.count());
+        let odd = Mask { width: 11, height: 1, data: vec![0, 255, 1, 128, 0, 0, 0, 0, 7, 0, 9] };
+        assert_eq!(odd.count(), 5);
+        assert_eq!(wide.bounding_box(), Some((0, 0, 12, 1)));
     }
 }

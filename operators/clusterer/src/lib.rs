@@ -4,10 +4,10 @@
 //! Clustering is single-linkage agglomerative clustering of pixel coordinates with a distance
 //! threshold, which is exactly the connected components of the graph linking every two pixels
 //! closer than the threshold (scikit-learn's `AgglomerativeClustering(distance_threshold=t,
-//! linkage="single")`). We compute those components with a union-find over a raster scan instead
-//! of building the O(n²) dendrogram.
+//! linkage="single")`). We compute those components with a union-find over horizontal runs of
+//! pixels instead of building the O(n²) dendrogram.
 
-use garmentflow_types::{Mask, Pixel};
+use garmentflow_types::{Mask, Pixel, Run};
 
 /// The paper's threshold: pixels closer than 5 px belong to the same cluster.
 pub const DEFAULT_DISTANCE_THRESHOLD: f64 = 5.0;
@@ -37,91 +37,85 @@ pub fn extract_largest_cluster(mask: &Mask, distance_threshold: f64) -> Option<C
 
 /// Binary dilation with a 3×3 square, once; pixels outside the image count as 0.
 pub fn dilate_3x3(mask: &Mask) -> Mask {
-    let (w, h) = (mask.width as usize, mask.height as usize);
     let mut out = Mask::empty(mask.width, mask.height);
-    if w == 0 || h == 0 {
-        return out;
-    }
-    // Horizontal then vertical max: separable, two passes over the image.
-    let mut horizontal = vec![0u8; w * h];
-    for (src, dst) in mask.data.chunks_exact(w).zip(horizontal.chunks_exact_mut(w)) {
-        for (u, out) in dst.iter_mut().enumerate() {
-            let lo = u.saturating_sub(1);
-            let hi = (u + 1).min(w - 1);
-            *out = src[lo..=hi].iter().any(|&b| b != 0) as u8;
-        }
-    }
-    for v in 0..h {
-        let lo = v.saturating_sub(1);
-        let hi = (v + 1).min(h - 1);
-        for u in 0..w {
-            out.data[v * w + u] = (lo..=hi).any(|r| horizontal[r * w + u] != 0) as u8;
+    for r in mask.runs() {
+        let u0 = r.u0.saturating_sub(1);
+        let u1 = (r.u1 + 1).min(mask.width);
+        for v in r.v.saturating_sub(1)..=(r.v + 1).min(mask.height - 1) {
+            out.fill_run(Run { v, u0, u1 });
         }
     }
     out
 }
 
-/// Cluster labels of the set pixels of a mask.
+/// Cluster labels of the set pixels of a mask, held per horizontal run (a run is always inside
+/// one cluster: its pixels are 1 px apart).
 pub struct ClusterLabels {
     width: u32,
     height: u32,
-    /// The set pixels in row-major order.
-    pixels: Vec<Pixel>,
-    /// For each pixel, the index (into `pixels`) of its cluster's first pixel.
+    /// The runs of the mask in row-major order.
+    runs: Vec<Run>,
+    /// For each run, the index of its cluster's first run (which holds the cluster's first pixel).
     root: Vec<u32>,
 }
 
 impl ClusterLabels {
     /// Labels the set pixels of `mask`: two pixels are linked iff their Euclidean distance is
     /// below `distance_threshold`. `None` when the mask is empty.
+    ///
+    /// Two runs `dv` rows apart are linked iff the horizontal gap between them, `du` (0 when they
+    /// overlap), satisfies `du² + dv² < t²`; so each run only needs comparing with the runs of the
+    /// few rows above it that come within reach.
     pub fn compute(mask: &Mask, distance_threshold: f64) -> Option<Self> {
-        let w = mask.width as i64;
-        let (u0, v0, u1, v1) = mask.bounding_box()?;
-        let bw = (u1 - u0 + 1) as i64;
-        let bh = (v1 - v0 + 1) as i64;
-        let offsets = LinkOffsets::new(distance_threshold);
+        let t2 = distance_threshold * distance_threshold;
+        let runs: Vec<Run> = if t2 > 1.0 {
+            mask.runs().collect()
+        } else {
+            // Neighbouring pixels are not linked: every pixel is a run of its own.
+            mask.pixels().map(|p| Run { v: p.v, u0: p.u, u1: p.u + 1 }).collect()
+        };
+        if runs.is_empty() {
+            return None;
+        }
+        // reach[dv] = the largest horizontal gap still linked at vertical distance dv (None: none is).
+        let max_dv = distance_threshold.max(0.0).ceil() as u32;
+        let reach: Vec<Option<u32>> =
+            (0..=max_dv).map(|dv| (0..=max_dv).take_while(|&du| ((du * du + dv * dv) as f64) < t2).last()).collect();
+        // First run index of every row, so rows above are found directly.
+        let mut row_start = vec![0u32; mask.height as usize + 1];
+        for r in &runs {
+            row_start[r.v as usize + 1] += 1;
+        }
+        for v in 0..mask.height as usize {
+            row_start[v + 1] += row_start[v];
+        }
 
-        // id of each set pixel inside the bounding box, u32::MAX where clear.
-        let mut ids = vec![u32::MAX; (bw * bh) as usize];
-        let mut pixels = Vec::new();
-        for v in v0..=v1 {
-            let row = &mask.data[(v as i64 * w) as usize..((v as i64 + 1) * w) as usize];
-            for u in u0..=u1 {
-                if row[u as usize] != 0 {
-                    ids[((v - v0) as i64 * bw + (u - u0) as i64) as usize] = pixels.len() as u32;
-                    pixels.push(Pixel::new(u, v));
+        let mut sets = UnionFind::new(runs.len());
+        for (i, r) in runs.iter().enumerate() {
+            for (dv, gap) in reach.iter().enumerate() {
+                let Some(gap) = *gap else { continue };
+                if dv as u32 > r.v {
+                    break;
+                }
+                let v = (r.v - dv as u32) as usize;
+                // Runs of that row (for dv = 0, only the ones before this run).
+                let (lo, hi) = (row_start[v] as usize, if dv == 0 { i } else { row_start[v + 1] as usize });
+                for (j, q) in runs.iter().enumerate().take(hi).skip(lo) {
+                    let du = if q.u1 <= r.u0 {
+                        r.u0 - (q.u1 - 1)
+                    } else if r.u1 <= q.u0 {
+                        q.u0 - (r.u1 - 1)
+                    } else {
+                        0
+                    };
+                    if du <= gap {
+                        sets.union(i as u32, j as u32);
+                    }
                 }
             }
         }
-
-        let mut sets = UnionFind::new(pixels.len());
-        for (id, p) in pixels.iter().enumerate() {
-            let (bu, bv) = ((p.u - u0) as i64, (p.v - v0) as i64);
-            let id_at = |du: i64, dv: i64| -> Option<u32> {
-                let (qu, qv) = (bu + du, bv + dv);
-                if qu < 0 || qv < 0 || qu >= bw || qv >= bh {
-                    return None;
-                }
-                let q = ids[(qv * bw + qu) as usize];
-                (q != u32::MAX).then_some(q)
-            };
-            // If the left neighbour is set, everything it links to backwards is already in its set,
-            // so only the part of our backward disk outside its disk needs checking.
-            let candidates = match id_at(-1, 0) {
-                Some(left) if offsets.left_is_linked => {
-                    sets.union(id as u32, left);
-                    &offsets.beyond_left
-                }
-                _ => &offsets.backward,
-            };
-            for &(du, dv) in candidates {
-                if let Some(q) = id_at(du, dv) {
-                    sets.union(id as u32, q);
-                }
-            }
-        }
-        let root = (0..pixels.len() as u32).map(|i| sets.find(i)).collect();
-        Some(Self { width: mask.width, height: mask.height, pixels, root })
+        let root = (0..runs.len() as u32).map(|i| sets.find(i)).collect();
+        Some(Self { width: mask.width, height: mask.height, runs, root })
     }
 
     /// Number of clusters.
@@ -129,55 +123,42 @@ impl ClusterLabels {
         self.root.iter().enumerate().filter(|&(i, &r)| i as u32 == r).count()
     }
 
-    /// The cluster id (index of its first pixel in row-major order) of every set pixel, in row-major order.
+    /// Every set pixel in row-major order with its cluster id: the row-major index (among set
+    /// pixels) of the cluster's first pixel.
     pub fn labels(&self) -> impl Iterator<Item = (Pixel, u32)> + '_ {
-        self.pixels.iter().copied().zip(self.root.iter().copied())
+        // Pixel index of each run's first pixel, to express cluster ids as pixel indices.
+        let mut first_pixel = Vec::with_capacity(self.runs.len());
+        let mut count = 0u32;
+        for r in &self.runs {
+            first_pixel.push(count);
+            count += r.len();
+        }
+        self.runs.iter().zip(self.root.iter()).flat_map(move |(r, &root)| {
+            let id = first_pixel[root as usize];
+            (r.u0..r.u1).map(move |u| (Pixel::new(u, r.v), id))
+        })
     }
 
     /// The largest cluster as a mask; ties go to the cluster whose first pixel comes first.
     pub fn largest_cluster(&self) -> Mask {
-        let mut size = vec![0u32; self.pixels.len()];
-        for &r in &self.root {
-            size[r as usize] += 1;
+        let mut size = vec![0u64; self.runs.len()];
+        for (r, &root) in self.runs.iter().zip(&self.root) {
+            size[root as usize] += r.len() as u64;
         }
-        // Roots are first pixels, so scanning ids upward and keeping strict maxima breaks ties row-major.
+        // Roots are first runs, so scanning upward and keeping strict maxima breaks ties row-major.
         let mut best = 0usize;
         for (id, &s) in size.iter().enumerate() {
             if s > size[best] {
                 best = id;
             }
         }
-        let keep = best as u32;
-        Mask::from_pixels(self.width, self.height, self.labels().filter(|&(_, r)| r == keep).map(|(p, _)| p))
-    }
-}
-
-/// Pixel offsets within the link distance that come earlier in a raster scan.
-struct LinkOffsets {
-    /// All backward offsets `(du, dv)` within the link distance.
-    backward: Vec<(i64, i64)>,
-    /// Backward offsets that are not within the link distance of the left neighbour.
-    beyond_left: Vec<(i64, i64)>,
-    /// Whether the left neighbour itself is within the link distance.
-    left_is_linked: bool,
-}
-
-impl LinkOffsets {
-    fn new(threshold: f64) -> Self {
-        let t2 = threshold * threshold;
-        let linked = |du: i64, dv: i64| ((du * du + dv * dv) as f64) < t2;
-        let reach = threshold.max(0.0).ceil() as i64;
-        let mut backward = Vec::new();
-        for dv in -reach..=0 {
-            for du in -reach..=reach {
-                if (dv < 0 || du < 0) && linked(du, dv) {
-                    backward.push((du, dv));
-                }
+        let mut mask = Mask::empty(self.width, self.height);
+        for (r, &root) in self.runs.iter().zip(&self.root) {
+            if root as usize == best {
+                mask.fill_run(*r);
             }
         }
-        // Relative to the left neighbour at (-1, 0), offset (du, dv) is (du + 1, dv).
-        let beyond_left = backward.iter().copied().filter(|&(du, dv)| !linked(du + 1, dv)).collect();
-        Self { backward, beyond_left, left_is_linked: linked(-1, 0) }
+        mask
     }
 }
 

@@ -85,8 +85,11 @@ fn labels_equal_brute_force_single_linkage() {
         let (w, h) = (rng.below(40) as u32 + 1, rng.below(40) as u32 + 1);
         let mask = random_mask(&mut rng, w, h);
         let pixels: Vec<Pixel> = mask.pixels().collect();
-        let threshold =
-            if case % 4 == 3 { [1.5, 2.0, 3.0, 7.3][rng.below(4) as usize] } else { DEFAULT_DISTANCE_THRESHOLD };
+        let threshold = if case % 4 == 3 {
+            [0.5, 1.0, 1.5, 2.0, 3.0, 7.3][rng.below(6) as usize]
+        } else {
+            DEFAULT_DISTANCE_THRESHOLD
+        };
         let Some(labels) = ClusterLabels::compute(&mask, threshold) else {
             assert!(pixels.is_empty());
             continue;

@@ -15,23 +15,23 @@ pub struct SkeletonGraph {
 impl SkeletonGraph {
     /// Builds the graph of the set pixels of `skeleton`.
     pub fn new(skeleton: &Mask) -> Self {
-        let (w, h) = (skeleton.width as usize, skeleton.height as usize);
         let mut graph = UnGraph::new_undirected();
-        let mut node_at = vec![u32::MAX; w * h];
+        let Some((u0, v0, u1, v1)) = skeleton.bounding_box() else { return Self { graph } };
+        // Node lookup over the bounding box only, with a one-pixel margin on the right and below.
+        let (bw, bh) = ((u1 - u0 + 2) as usize, (v1 - v0 + 2) as usize);
+        let mut node_at = vec![u32::MAX; bw * bh];
+        let slot = |u: u32, v: u32| (v - v0) as usize * bw + (u - u0) as usize;
         for p in skeleton.pixels() {
-            node_at[p.v as usize * w + p.u as usize] = graph.add_node(p).index() as u32;
+            node_at[slot(p.u, p.v)] = graph.add_node(p).index() as u32;
         }
         // Each edge once: to the east, south-west, south and south-east neighbours.
-        for n in graph.node_indices().collect::<Vec<_>>() {
+        for n in graph.node_indices() {
             let p = graph[n];
-            let (u, v) = (p.u as i64, p.v as i64);
-            for (du, dv) in [(1, 0), (-1, 1), (0, 1), (1, 1)] {
-                let (qu, qv) = (u + du, v + dv);
-                if qu >= 0 && qu < w as i64 && qv < h as i64 {
-                    let m = node_at[qv as usize * w + qu as usize];
-                    if m != u32::MAX {
-                        graph.add_edge(n, NodeIndex::new(m as usize), ());
-                    }
+            for (du, dv) in [(1i32, 0u32), (-1, 1), (0, 1), (1, 1)] {
+                let Some(qu) = p.u.checked_add_signed(du).filter(|&u| u >= u0) else { continue };
+                let m = node_at[slot(qu, p.v + dv)];
+                if m != u32::MAX {
+                    graph.add_edge(n, NodeIndex::new(m as usize), ());
                 }
             }
         }

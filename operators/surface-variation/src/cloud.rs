@@ -35,7 +35,7 @@ pub fn voxel_down_sample(points: &[Point3], voxel_size: f64) -> Vec<Point3> {
     let vmin = min - Point3::repeat(voxel_size * 0.5);
     let cell = |p: &Point3| -> [i64; 3] {
         let r = (p - vmin) / voxel_size;
-        [r.x.floor() as i64, r.y.floor() as i64, r.z.floor() as i64]
+        [floor(r.x), floor(r.y), floor(r.z)]
     };
     let grid = CellGrid::new(points, cell);
     let mut out = Vec::with_capacity(grid.cell_count());
@@ -59,26 +59,28 @@ pub fn radius_outlier_removal(points: &[Point3], radius: f64, min_points: usize)
     let Some(min) = per_axis_min(points) else { return Vec::new() };
     let cell = |p: &Point3| -> [i64; 3] {
         let r = (p - min) / radius;
-        [r.x.floor() as i64, r.y.floor() as i64, r.z.floor() as i64]
+        [floor(r.x), floor(r.y), floor(r.z)]
     };
     let grid = CellGrid::new(points, cell);
+    // Cells are one radius wide, so every point closer than the radius is in the 27 cells around
+    // its own. The nearest cells go first: most points reach `min_points` early and stop.
+    let mut around: Vec<[i64; 3]> = (0..27).map(|k| [k / 9 - 1, (k / 3) % 3 - 1, k % 3 - 1]).collect();
+    around.sort_by_key(|d| d[0].abs() + d[1].abs() + d[2].abs());
+    // The points in cell order, so that each cell's points lie next to each other in memory.
+    let by_cell: Vec<Point3> = grid.members.iter().map(|&j| points[j as usize]).collect();
     points
         .iter()
         .enumerate()
         .filter(|&(i, p)| {
             let c = grid.cell_of[i];
             let mut count = 0usize;
-            // Cells are one radius wide, so every point closer than the radius is in the 27 around.
-            for dx in -1..=1 {
-                for dy in -1..=1 {
-                    for dz in -1..=1 {
-                        for &j in grid.members([c[0] + dx, c[1] + dy, c[2] + dz]) {
-                            if distance_squared(p, &points[j as usize]) < r2 {
-                                count += 1;
-                                if count >= min_points {
-                                    return true;
-                                }
-                            }
+            for d in &around {
+                let (a, b) = grid.range([c[0] + d[0], c[1] + d[1], c[2] + d[2]]);
+                for q in &by_cell[a..b] {
+                    if distance_squared(p, q) < r2 {
+                        count += 1;
+                        if count >= min_points {
+                            return true;
                         }
                     }
                 }
@@ -87,6 +89,18 @@ pub fn radius_outlier_removal(points: &[Point3], radius: f64, min_points: usize)
         })
         .map(|(_, p)| *p)
         .collect()
+}
+
+/// `x.floor() as i64` for finite `x` (cell indices are far below 2⁶³), without the libm call
+/// that `f64::floor` compiles to on baseline x86-64.
+#[inline]
+fn floor(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t - 1
+    } else {
+        t
+    }
 }
 
 fn per_axis_min(points: &[Point3]) -> Option<Point3> {
@@ -119,9 +133,11 @@ impl CellGrid {
         }
         let dims = [hi[0] + 1, hi[1] + 1, hi[2] + 1];
         let dense_size = dims[0].checked_mul(dims[1]).and_then(|x| x.checked_mul(dims[2]));
+        // A dense table pays off while it is not much larger than the cloud; sorting wins beyond.
+        let dense_limit = (4 * points.len() as i64 + 4096).min(MAX_DENSE_CELLS);
         let (cells, members, dense) = match dense_size {
-            Some(size) if size <= MAX_DENSE_CELLS => Self::bucket_dense(&cell_of, dims, size as usize),
-            _ => Self::bucket_sorted(&cell_of),
+            Some(size) if size <= dense_limit => Self::bucket_dense(&cell_of, dims, size as usize),
+            _ => Self::bucket_sorted(&cell_of, dims),
         };
         Self { cell_of, cells, members, dense }
     }
@@ -160,9 +176,25 @@ impl CellGrid {
     }
 
     #[allow(clippy::type_complexity)]
-    fn bucket_sorted(cell_of: &[[i64; 3]]) -> (Vec<([i64; 3], u32, u32)>, Vec<u32>, Option<(Vec<u32>, [i64; 3])>) {
-        let mut members: Vec<u32> = (0..cell_of.len() as u32).collect();
-        members.sort_by_key(|&i| (cell_of[i as usize], i));
+    fn bucket_sorted(
+        cell_of: &[[i64; 3]],
+        dims: [i64; 3],
+    ) -> (Vec<([i64; 3], u32, u32)>, Vec<u32>, Option<(Vec<u32>, [i64; 3])>) {
+        let members: Vec<u32> = if dims.iter().all(|&d| d <= 1 << 14) && cell_of.len() < 1 << 22 {
+            // Cell and index packed into one word: 14 bits per axis, 22 for the index, so a plain
+            // integer sort orders by (ix, iy, iz) and then input order.
+            let mut keys: Vec<u64> = cell_of
+                .iter()
+                .enumerate()
+                .map(|(i, c)| ((c[0] as u64) << 50) | ((c[1] as u64) << 36) | ((c[2] as u64) << 22) | i as u64)
+                .collect();
+            keys.sort_unstable();
+            keys.into_iter().map(|k| (k & ((1 << 22) - 1)) as u32).collect()
+        } else {
+            let mut members: Vec<u32> = (0..cell_of.len() as u32).collect();
+            members.sort_by_key(|&i| (cell_of[i as usize], i));
+            members
+        };
         let mut cells: Vec<([i64; 3], u32, u32)> = Vec::new();
         for (k, &i) in members.iter().enumerate() {
             let c = cell_of[i as usize];
@@ -182,12 +214,12 @@ impl CellGrid {
         self.cells.iter().map(|&(_, a, b)| &self.members[a as usize..b as usize])
     }
 
-    /// The points in cell `c` (empty for cells outside the grid).
-    fn members(&self, c: [i64; 3]) -> &[u32] {
+    /// The range of `members` holding cell `c` (empty for cells outside the grid).
+    fn range(&self, c: [i64; 3]) -> (usize, usize) {
         let slot = match &self.dense {
             Some((slots, dims)) => {
                 if (0..3).any(|a| c[a] < 0 || c[a] >= dims[a]) {
-                    return &[];
+                    return (0, 0);
                 }
                 slots[((c[0] * dims[1] + c[1]) * dims[2] + c[2]) as usize]
             }
@@ -197,16 +229,23 @@ impl CellGrid {
             },
         };
         if slot == u32::MAX {
-            return &[];
+            return (0, 0);
         }
         let (_, a, b) = self.cells[slot as usize];
-        &self.members[a as usize..b as usize]
+        (a as usize, b as usize)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_matches_std() {
+        for x in [0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.9999999999999996, -3.0000000000000004, 1e15 + 0.5, -7.25] {
+            assert_eq!(floor(x), x.floor() as i64, "{x}");
+        }
+    }
 
     #[test]
     fn voxels_average_in_input_order_and_sort_by_index() {
@@ -223,6 +262,41 @@ mod tests {
         assert_eq!(v[1], Point3::new(0.0, 0.0, 0.0031));
         assert_eq!(v[2], Point3::new(0.010, 0.0, 0.0));
         assert!(voxel_down_sample(&[], 0.003).is_empty());
+    }
+
+    /// The definition, with an ordered map: voxel index → points in input order.
+    fn naive_voxels(points: &[Point3], size: f64) -> Vec<Point3> {
+        let min = per_axis_min(points).unwrap() - Point3::repeat(size * 0.5);
+        let mut voxels: std::collections::BTreeMap<[i64; 3], Vec<Point3>> = Default::default();
+        for p in points {
+            let r = (p - min) / size;
+            voxels.entry([r.x.floor() as i64, r.y.floor() as i64, r.z.floor() as i64]).or_default().push(*p);
+        }
+        voxels
+            .values()
+            .map(|ps| {
+                let mut sum = Point3::zeros();
+                for p in ps {
+                    sum += p;
+                }
+                sum / ps.len() as f64
+            })
+            .collect()
+    }
+
+    #[test]
+    fn voxels_equal_the_definition_on_dense_packed_and_general_grids() {
+        let mut s = 3u64;
+        let mut r = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Compact (dense table), wide (packed sort) and huge (general sort) extents.
+        for spread in [0.05, 20.0, 1e5] {
+            let pts: Vec<Point3> =
+                (0..2000).map(|_| Point3::new(r() * 0.3, r() * spread * 0.01, 0.6 + r() * spread * 0.001)).collect();
+            assert_eq!(voxel_down_sample(&pts, 0.003), naive_voxels(&pts, 0.003), "spread {spread}");
+        }
     }
 
     #[test]

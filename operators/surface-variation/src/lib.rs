@@ -11,5 +11,5 @@ pub mod neighbours;
 pub mod score;
 
 pub use cloud::{deproject_region, radius_outlier_removal, voxel_down_sample, CloudParams};
-pub use neighbours::CloudIndex;
+pub use neighbours::{nearest_by_scan, CloudIndex};
 pub use score::{best_by_surface_variation, centroid, Scored};
