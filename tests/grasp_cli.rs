@@ -43,11 +43,17 @@ fn stderr(o: &Output) -> String {
 }
 
 /// A 64×48 scene: a bumpy surface at ~0.5 m and a mask band of `band` rows.
-fn scene(s: &Scratch, band: std::ops::Range<u32>, depth_value: impl Fn(u32, u32) -> u16) -> (PathBuf, PathBuf, PathBuf) {
+fn scene(
+    s: &Scratch,
+    band: std::ops::Range<u32>,
+    depth_value: impl Fn(u32, u32) -> u16,
+) -> (PathBuf, PathBuf, PathBuf) {
     let (w, h) = (64, 48);
     let depth: Vec<u16> = (0..h).flat_map(|v| (0..w).map(move |u| (u, v))).map(|(u, v)| depth_value(u, v)).collect();
-    let mask: Vec<u8> =
-        (0..h).flat_map(|v| (0..w).map(move |u| (u, v))).map(|(u, v)| if band.contains(&v) && u > 8 && u < 56 { 255 } else { 0 }).collect();
+    let mask: Vec<u8> = (0..h)
+        .flat_map(|v| (0..w).map(move |u| (u, v)))
+        .map(|(u, v)| if band.contains(&v) && u > 8 && u < 56 { 255 } else { 0 })
+        .collect();
     let (d, m, c) = (s.path("depth.png"), s.path("mask.png"), s.path("camera.yaml"));
     write_gray16(&d, w, h, &depth).unwrap();
     write_gray8(&m, w, h, &mask).unwrap();

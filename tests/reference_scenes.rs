@@ -43,14 +43,22 @@ fn every_scene_and_strategy_matches_the_reference() {
                 assert_eq!(got[exact], want[exact], "{what}: {exact}");
             }
             // The same cloud point must be chosen: positions agree to rounding.
-            close(&got["grasp"]["position_camera"], &want["grasp"]["position_camera"], 1e-12, &format!("{what} position_camera"));
+            close(
+                &got["grasp"]["position_camera"],
+                &want["grasp"]["position_camera"],
+                1e-12,
+                &format!("{what} position_camera"),
+            );
             close(&got["grasp"]["position"], &want["grasp"]["position"], 1e-12, &format!("{what} position"));
             close(&got["pre_grasp"]["position"], &want["pre_grasp"]["position"], 1e-9, &format!("{what} pre_grasp"));
             // Orientation comes from two different eigen-solvers: agreement to 1e-6.
             for k in ["approach", "closing", "rotation_xyzw"] {
                 close(&got["grasp"][k], &want["grasp"][k], 1e-6, &format!("{what} {k}"));
             }
-            let (s, r) = (got["grasp"]["surface_variation"].as_f64().unwrap(), want["grasp"]["surface_variation"].as_f64().unwrap());
+            let (s, r) = (
+                got["grasp"]["surface_variation"].as_f64().unwrap(),
+                want["grasp"]["surface_variation"].as_f64().unwrap(),
+            );
             assert!((s - r).abs() <= 1e-9 * r.abs().max(1e-6), "{what}: surface variation {s} vs {r}");
             compared += 1;
         }
