@@ -29,9 +29,9 @@ fn stages(c: &mut Criterion) {
         s.cluster_pixels,
         s.region.count(),
         s.skeleton.count(),
-        s.raw_points,
-        s.voxel_points,
-        s.cloud.len()
+        s.cloud.raw_points,
+        s.cloud.voxel_points,
+        s.cloud.points.len()
     );
 
     let mut g = c.benchmark_group("stage");
@@ -56,12 +56,13 @@ fn stages(c: &mut Criterion) {
     });
     g.bench_function("surface_variation_candidates", |b| {
         b.iter(|| {
-            let candidates = nearest_by_scan(black_box(&s.cloud), &s.centre_point, params.candidates);
-            best_by_surface_variation(&s.index_around_centre(), &candidates, params.neighbourhood)
+            let candidates = nearest_by_scan(black_box(&s.cloud.points), &s.cloud.centre_point, params.candidates);
+            best_by_surface_variation(&s.cloud.index_around_centre(), &candidates, params.neighbourhood)
         })
     });
-    let best = best_by_surface_variation(&s.index_around_centre(), &s.candidates, params.neighbourhood).unwrap();
-    let point = s.cloud[best.index as usize];
+    let best =
+        best_by_surface_variation(&s.cloud.index_around_centre(), &s.cloud.candidates, params.neighbourhood).unwrap();
+    let point = s.cloud.points[best.index as usize];
     g.bench_function("pose", |b| b.iter(|| grasp_pose(black_box(&point), &best.pca, &camera.extrinsics, 0.05)));
     g.finish();
 

@@ -7,5 +7,5 @@
 mod pipeline;
 mod strategy;
 
-pub use pipeline::{GraspEstimate, GraspParams, NoGrasp, Stages};
+pub use pipeline::{centre_of, CloudStage, GraspEstimate, GraspParams, NoGrasp, Stages};
 pub use strategy::{splitmix64, Strategy};

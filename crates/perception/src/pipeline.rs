@@ -76,6 +76,13 @@ pub struct Stages {
     pub skeleton: Mask,
     /// The centre pixel (skeleton centre, or the fallback for an empty skeleton).
     pub centre_px: Pixel,
+    /// The point cloud and the candidates around the centre.
+    pub cloud: CloudStage,
+}
+
+/// Stages 4 and 5's shared part: the region's filtered cloud and the candidates around `P`.
+#[derive(Debug, Clone)]
+pub struct CloudStage {
     /// The pixel whose depth gave the centre point `P` (the centre itself unless it had no depth).
     pub centre_depth_px: Pixel,
     /// `P` in the camera frame.
@@ -85,7 +92,7 @@ pub struct Stages {
     /// Points after voxel down-sampling.
     pub voxel_points: usize,
     /// The filtered cloud, camera frame.
-    pub cloud: Vec<Point3>,
+    pub points: Vec<Point3>,
     /// The N cloud points nearest `P`, ordered by (distance², index).
     pub candidates: Vec<u32>,
 }
@@ -114,25 +121,8 @@ impl GraspEstimate {
         params: &GraspParams,
     ) -> Result<Self, NoGrasp> {
         let stages = Stages::compute(depth, mask, camera, params)?;
-        let cloud = &stages.cloud;
-        let n = params.neighbourhood;
-        let chosen = match strategy {
-            Strategy::Ours => best_by_surface_variation(&stages.index_around_centre(), &stages.candidates, n),
-            Strategy::OnlyCentering { seed } => {
-                let pick = stages.candidates[(splitmix64(seed) % stages.candidates.len() as u64) as usize];
-                Some(stages.index_around_centre().score(pick, n))
-            }
-            Strategy::OnlySurfaceVariation => {
-                let all: Vec<u32> = (0..cloud.len() as u32).collect();
-                best_by_surface_variation(&CloudIndex::new(cloud), &all, n)
-            }
-            Strategy::Centroid => {
-                let c = centroid(cloud).expect("the filtered cloud is not empty");
-                Some(CloudIndex::new(cloud).score(nearest_by_scan(cloud, &c, 1)[0], n))
-            }
-        }
-        .expect("the filtered cloud is not empty, so there is at least one candidate");
-        let point = stages.cloud[chosen.index as usize];
+        let chosen = stages.cloud.choose(strategy, params);
+        let point = stages.cloud.points[chosen.index as usize];
         let pose = grasp_pose(&point, &chosen.pca, &camera.extrinsics, params.pre_grasp_offset);
         Ok(Self { strategy, chosen, pose, stages })
     }
@@ -149,49 +139,86 @@ impl Stages {
         let clustering = extract_largest_cluster(mask, params.cluster_distance).ok_or(NoGrasp::EmptyMask)?;
         let region = clustering.dilated;
         let skeleton = skeletonize(&region);
-        let centre_px = skeleton_centre(&skeleton)
-            .or_else(|| fallback_centre(&region))
-            .expect("a dilated non-empty cluster is not empty");
-
-        let raw = deproject_region(depth, camera, &region);
-        if raw.is_empty() {
-            return Err(NoGrasp::NoValidDepth);
-        }
-        let centre_depth_px = nearest_pixel_with_depth(&region, depth, centre_px).ok_or(NoGrasp::NoValidDepth)?;
-        let centre_point = camera
-            .deproject(centre_depth_px.u, centre_depth_px.v, depth.at(centre_depth_px))
-            .expect("the pixel was chosen for having depth");
-
-        let voxels = voxel_down_sample(&raw, params.cloud.voxel_size);
-        let cloud = radius_outlier_removal(&voxels, params.cloud.outlier_radius, params.cloud.outlier_min_points);
-        if cloud.is_empty() {
-            return Err(NoGrasp::NoPointsAfterOutlierRemoval);
-        }
-        let candidates = nearest_by_scan(&cloud, &centre_point, params.candidates);
+        let centre_px = centre_of(&skeleton, &region);
+        let cloud = CloudStage::compute(depth, camera, &region, centre_px, params)?;
         Ok(Self {
             clusters: clustering.clusters,
             cluster_pixels: clustering.cluster_pixels,
+            region,
             skeleton,
             centre_px,
-            centre_depth_px,
-            centre_point,
-            raw_points: raw.len(),
-            voxel_points: voxels.len(),
             cloud,
-            candidates,
-            region,
         })
     }
 }
 
-impl Stages {
+/// The skeleton's centre, or the fallback for an empty skeleton. `region` must not be empty.
+pub fn centre_of(skeleton: &Mask, region: &Mask) -> Pixel {
+    skeleton_centre(skeleton).or_else(|| fallback_centre(region)).expect("a dilated non-empty cluster is not empty")
+}
+
+impl CloudStage {
+    /// De-projects the region, filters the cloud and finds the candidates around the centre.
+    pub fn compute(
+        depth: &DepthImage,
+        camera: &CameraModel,
+        region: &Mask,
+        centre_px: Pixel,
+        params: &GraspParams,
+    ) -> Result<Self, NoGrasp> {
+        let raw = deproject_region(depth, camera, region);
+        if raw.is_empty() {
+            return Err(NoGrasp::NoValidDepth);
+        }
+        let centre_depth_px = nearest_pixel_with_depth(region, depth, centre_px).ok_or(NoGrasp::NoValidDepth)?;
+        let centre_point = camera
+            .deproject(centre_depth_px.u, centre_depth_px.v, depth.at(centre_depth_px))
+            .expect("the pixel was chosen for having depth");
+        let voxels = voxel_down_sample(&raw, params.cloud.voxel_size);
+        let points = radius_outlier_removal(&voxels, params.cloud.outlier_radius, params.cloud.outlier_min_points);
+        if points.is_empty() {
+            return Err(NoGrasp::NoPointsAfterOutlierRemoval);
+        }
+        let candidates = nearest_by_scan(&points, &centre_point, params.candidates);
+        Ok(Self {
+            centre_depth_px,
+            centre_point,
+            raw_points: raw.len(),
+            voxel_points: voxels.len(),
+            points,
+            candidates,
+        })
+    }
+
     /// A neighbour index over the part of the cloud the candidates and their neighbourhoods can
     /// reach: three times the distance from `P` to the farthest candidate. It is exact regardless
     /// (queries that reach outside fall back to a full scan) and far cheaper than a tree over the
     /// whole cloud.
     pub fn index_around_centre(&self) -> CloudIndex<'_> {
-        let farthest = self.candidates.last().map_or(0.0, |&i| (self.cloud[i as usize] - self.centre_point).norm());
-        CloudIndex::around(&self.cloud, &self.centre_point, 3.0 * farthest + 1e-9)
+        let farthest = self.candidates.last().map_or(0.0, |&i| (self.points[i as usize] - self.centre_point).norm());
+        CloudIndex::around(&self.points, &self.centre_point, 3.0 * farthest + 1e-9)
+    }
+
+    /// The grasp point the strategy picks, scored over its neighbourhood.
+    pub fn choose(&self, strategy: Strategy, params: &GraspParams) -> Scored {
+        let cloud = &self.points;
+        let n = params.neighbourhood;
+        match strategy {
+            Strategy::Ours => best_by_surface_variation(&self.index_around_centre(), &self.candidates, n),
+            Strategy::OnlyCentering { seed } => {
+                let pick = self.candidates[(splitmix64(seed) % self.candidates.len() as u64) as usize];
+                Some(self.index_around_centre().score(pick, n))
+            }
+            Strategy::OnlySurfaceVariation => {
+                let all: Vec<u32> = (0..cloud.len() as u32).collect();
+                best_by_surface_variation(&CloudIndex::new(cloud), &all, n)
+            }
+            Strategy::Centroid => {
+                let c = centroid(cloud).expect("the filtered cloud is not empty");
+                Some(CloudIndex::new(cloud).score(nearest_by_scan(cloud, &c, 1)[0], n))
+            }
+        }
+        .expect("the filtered cloud is not empty, so there is at least one candidate")
     }
 }
 

@@ -23,7 +23,7 @@ fn camera(depth_scale: f64) -> CameraModel {
 
 /// A table 0.70 m away with a ridge-shaped fold along the column `crease_u`: the cloth rises
 /// linearly to `height` metres at the crease over `half_width` pixels on each side.
-fn fold_scene(crease_u: f64, height: f64, half_width: f64, scale: f64) -> (DepthImage, Mask) {
+fn fold_scene(crease_u: f64, height: f64, half_width: f64, scale: f64) -> (DepthImage<'static>, Mask) {
     let mut depth = vec![0u16; (W * H) as usize];
     for v in 0..H {
         for u in 0..W {
@@ -69,8 +69,8 @@ fn baselines_run_every_stage_and_pick_cloud_points() {
     for strategy in [Strategy::OnlyCentering { seed: 7 }, Strategy::OnlySurfaceVariation, Strategy::Centroid] {
         let e = GraspEstimate::compute(&depth, &mask, &cam, strategy, &params).unwrap();
         assert_eq!(e.stages.centre_px, ours.stages.centre_px);
-        assert_eq!(e.stages.cloud.len(), ours.stages.cloud.len());
-        assert_eq!(e.pose.position_camera, e.stages.cloud[e.chosen.index as usize]);
+        assert_eq!(e.stages.cloud.points.len(), ours.stages.cloud.points.len());
+        assert_eq!(e.pose.position_camera, e.stages.cloud.points[e.chosen.index as usize]);
         if strategy == Strategy::OnlySurfaceVariation {
             assert!(e.chosen.surface_variation >= ours.chosen.surface_variation);
         }

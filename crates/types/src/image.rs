@@ -1,5 +1,6 @@
 //! Depth images, binary masks and pixel coordinates (u = column, v = row, row-major storage).
 
+use std::borrow::Cow;
 use std::cmp::Ordering;
 
 /// A pixel coordinate. Pixels order row-major: by `v`, then by `u`.
@@ -94,20 +95,30 @@ impl Iterator for RowRuns<'_> {
 }
 
 /// A 16-bit depth image: raw sensor units, metres = value × depth_scale, 0 = no data.
+///
+/// The values are owned (decoded files) or borrowed (a frame in a dataflow's shared memory), so
+/// operators read received frames in place.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct DepthImage {
+pub struct DepthImage<'a> {
     /// Width in pixels.
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
     /// Row-major raw depth values, `width × height` of them.
-    pub data: Vec<u16>,
+    pub data: Cow<'a, [u16]>,
 }
 
-impl DepthImage {
-    /// Wraps row-major data; `None` if its length is not `width × height`.
+impl DepthImage<'static> {
+    /// Wraps owned row-major data; `None` if its length is not `width × height`.
     pub fn new(width: u32, height: u32, data: Vec<u16>) -> Option<Self> {
-        (data.len() == width as usize * height as usize).then_some(Self { width, height, data })
+        (data.len() == width as usize * height as usize).then_some(Self { width, height, data: Cow::Owned(data) })
+    }
+}
+
+impl<'a> DepthImage<'a> {
+    /// Borrows row-major data without copying; `None` if its length is not `width × height`.
+    pub fn borrowed(width: u32, height: u32, data: &'a [u16]) -> Option<Self> {
+        (data.len() == width as usize * height as usize).then_some(Self { width, height, data: Cow::Borrowed(data) })
     }
 
     /// The raw value at a pixel (which must lie inside the image).

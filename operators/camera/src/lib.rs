@@ -12,13 +12,13 @@ use garmentflow_types::{CameraModel, DepthImage, InputError};
 #[derive(Debug, Clone)]
 pub struct DepthFrame {
     /// The depth image, raw units.
-    pub depth: DepthImage,
+    pub depth: DepthImage<'static>,
     /// The camera that took it.
     pub camera: CameraModel,
 }
 
 /// Reads a depth PNG: it must be 16-bit with one channel (metres = value × depth_scale, 0 = no data).
-pub fn read_depth_png(path: &Path) -> Result<DepthImage, InputError> {
+pub fn read_depth_png(path: &Path) -> Result<DepthImage<'static>, InputError> {
     let png = read_png(path)?;
     if png.channels != Channels::Gray {
         return Err(InputError::new(
@@ -27,7 +27,9 @@ pub fn read_depth_png(path: &Path) -> Result<DepthImage, InputError> {
         ));
     }
     match png.samples {
-        Samples::U16(data) => Ok(DepthImage { width: png.width, height: png.height, data }),
+        Samples::U16(data) => {
+            Ok(DepthImage::new(png.width, png.height, data).expect("the decoder returns width × height samples"))
+        }
         Samples::U8(_) => Err(InputError::new(path, "depth PNG must be 16-bit, found 8-bit")),
     }
 }

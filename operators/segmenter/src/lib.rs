@@ -4,7 +4,11 @@
 //! this crate defines the interface and the mask-file source used when masks come from elsewhere
 //! (labelling, recordings, tests).
 
+mod hsv;
+
 use std::path::{Path, PathBuf};
+
+pub use hsv::{hsv_mask, rgb_to_hsv, HsvRange};
 
 use garmentflow_types::png_io::{read_png, Channels, Samples};
 use garmentflow_types::{DepthImage, InputError, Mask};
