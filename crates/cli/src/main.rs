@@ -20,6 +20,8 @@ struct Cli {
 enum Command {
     /// Estimate a grasp pose from a depth image, a region mask and the camera model.
     Grasp(commands::grasp::GraspArgs),
+    /// Run one of the dataflow's nodes (dora starts these; see dataflow.yml).
+    Node(commands::node::NodeArgs),
 }
 
 fn main() -> ExitCode {
@@ -33,5 +35,6 @@ fn main() -> ExitCode {
     };
     match cli.command {
         Command::Grasp(args) => commands::grasp::run(&args),
+        Command::Node(args) => commands::node::run(&args),
     }
 }

@@ -1,0 +1,67 @@
+//! `garmentflow node <name>`: one of the dataflow's nodes (started by dora, not by hand).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::Args;
+use garmentflow_nodes::{run_node, NodeSettings};
+
+/// Arguments of `garmentflow node`.
+#[derive(Args)]
+pub struct NodeArgs {
+    /// The node: camera, segmenter, clusterer, skeletoniser, surface-variation, pose, record or replay.
+    name: String,
+    /// Region profile (config/regions/<region>.yaml).
+    #[arg(long, env = "GARMENTFLOW_PROFILE")]
+    profile: Option<PathBuf>,
+    /// Camera model (config/camera.yaml).
+    #[arg(long, env = "GARMENTFLOW_CAMERA")]
+    camera: Option<PathBuf>,
+    /// camera: the recording folder to replay (depth/*.png, optional rgb/*.png).
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// camera: replay in a loop rather than once.
+    #[arg(long = "loop")]
+    looping: bool,
+    /// camera: timestamp step between replayed frames, milliseconds.
+    #[arg(long, default_value_t = 66)]
+    period_ms: i64,
+    /// record: the MCAP file to write.
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// record: a dataflow file to attach to the recording.
+    #[arg(long)]
+    dataflow: Option<PathBuf>,
+    /// replay: the MCAP recording to play.
+    #[arg(long)]
+    recording: Option<PathBuf>,
+    /// replay: whose recorded outputs to republish (e.g. camera).
+    #[arg(long)]
+    source: Option<String>,
+    /// replay: as fast as possible rather than at the recorded timing.
+    #[arg(long)]
+    fast: bool,
+}
+
+/// Runs the node; configuration errors exit 1 with one line.
+pub fn run(args: &NodeArgs) -> ExitCode {
+    let settings = NodeSettings {
+        profile: args.profile.clone(),
+        camera: args.camera.clone(),
+        frames: args.frames.clone(),
+        looping: args.looping,
+        period_ns: args.period_ms * 1_000_000,
+        output: args.output.clone(),
+        dataflow: args.dataflow.clone(),
+        recording: args.recording.clone(),
+        source: args.source.clone(),
+        fast: args.fast,
+    };
+    match run_node(&args.name, &settings) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: node {}: {e:#}", args.name);
+            ExitCode::from(1)
+        }
+    }
+}

@@ -1,0 +1,102 @@
+//! Building a node by name from its settings and running it under dora.
+
+use std::path::PathBuf;
+
+use dora_node_api::DoraNode;
+use garmentflow_config::{RegionProfile, SegmenterConfig};
+use garmentflow_types::CameraModel;
+
+use crate::camera::ReplayCamera;
+use crate::pipeline::{Clusterer, PoseStage, Skeletoniser, SurfaceVariation};
+use crate::recording::{run_replay, Recorder};
+use crate::segmenter::{HsvTag, MaskFiles};
+use crate::{run_stage, Stage};
+
+/// The nodes this binary provides.
+pub const NODES: [&str; 8] =
+    ["camera", "segmenter", "clusterer", "skeletoniser", "surface-variation", "pose", "record", "replay"];
+
+/// The inputs each node reads and the outputs it sends, as a dataflow must wire them.
+pub fn ports(name: &str) -> Option<(&'static [&'static str], &'static [&'static str])> {
+    Some(match name {
+        "camera" => (&["tick"], &["image", "depth"]),
+        "segmenter" => (&["image", "depth"], &["mask"]),
+        "clusterer" => (&["mask"], &["region"]),
+        "skeletoniser" => (&["region"], &["centre", "skeleton"]),
+        "surface-variation" => (&["depth", "region", "centre"], &["grasp_region"]),
+        "pose" => (&["grasp_region"], &["grasp_pose"]),
+        _ => return None,
+    })
+}
+
+/// What a node needs to know; each node reads the parts it uses.
+#[derive(Debug, Clone, Default)]
+pub struct NodeSettings {
+    /// Region profile (`config/regions/<region>.yaml`).
+    pub profile: Option<PathBuf>,
+    /// Camera model (`config/camera.yaml`).
+    pub camera: Option<PathBuf>,
+    /// Recording folder for the replay camera.
+    pub frames: Option<PathBuf>,
+    /// Replay in a loop instead of once.
+    pub looping: bool,
+    /// Synthetic timestamp step of the replay, nanoseconds.
+    pub period_ns: i64,
+    /// record: the MCAP file to write.
+    pub output: Option<PathBuf>,
+    /// record: the dataflow file to attach to the recording.
+    pub dataflow: Option<PathBuf>,
+    /// replay: the MCAP file to play.
+    pub recording: Option<PathBuf>,
+    /// replay: the recorded node whose outputs to republish.
+    pub source: Option<String>,
+    /// replay: as fast as possible instead of at the recorded timing.
+    pub fast: bool,
+}
+
+fn need<'a>(value: &'a Option<PathBuf>, flag: &str, node: &str) -> eyre::Result<&'a PathBuf> {
+    value.as_ref().ok_or_else(|| eyre::eyre!("node `{node}` needs {flag}"))
+}
+
+/// Builds node `name`'s stage from its settings (this reads and checks every file it needs, so
+/// configuration errors surface before the node joins the dataflow).
+pub fn build_stage(name: &str, s: &NodeSettings) -> eyre::Result<Box<dyn Stage>> {
+    let profile = || -> eyre::Result<RegionProfile> {
+        RegionProfile::from_file(need(&s.profile, "--profile", name)?).map_err(|e| eyre::eyre!("{e}"))
+    };
+    let camera = || -> eyre::Result<CameraModel> {
+        CameraModel::from_yaml_file(need(&s.camera, "--camera", name)?).map_err(|e| eyre::eyre!("{e}"))
+    };
+    Ok(match name {
+        "camera" => Box::new(
+            ReplayCamera::open(need(&s.frames, "--frames", name)?, camera()?, s.looping, s.period_ns)
+                .map_err(|e| eyre::eyre!("{e}"))?,
+        ),
+        "segmenter" => match profile()? {
+            RegionProfile { segmenter: SegmenterConfig::MaskFiles { dir }, .. } => Box::new(MaskFiles { dir }),
+            RegionProfile { segmenter: SegmenterConfig::Hsv, tag_colour, .. } => Box::new(HsvTag { range: tag_colour }),
+        },
+        "clusterer" => Box::new(Clusterer { distance_threshold: profile()?.grasp.cluster_distance }),
+        "skeletoniser" => Box::new(Skeletoniser),
+        "surface-variation" => {
+            let p = profile()?;
+            Box::new(SurfaceVariation::new(camera()?, p.strategy, p.grasp))
+        }
+        "pose" => Box::new(PoseStage { camera: camera()?, pre_grasp_offset: profile()?.grasp.pre_grasp_offset }),
+        "record" => Box::new(Recorder::create(need(&s.output, "--output", name)?, s.dataflow.as_deref())?),
+        other => eyre::bail!("unknown node `{other}` (this binary provides {})", NODES.join(", ")),
+    })
+}
+
+/// Runs node `name` in the dataflow that started this process.
+pub fn run_node(name: &str, settings: &NodeSettings) -> eyre::Result<()> {
+    if name == "replay" {
+        let recording = need(&settings.recording, "--recording", name)?;
+        let source = settings.source.as_deref().ok_or_else(|| eyre::eyre!("node `replay` needs --source"))?;
+        let (node, events) = DoraNode::init_from_env().map_err(|e| eyre::eyre!("cannot join the dataflow: {e}"))?;
+        return run_replay(node, events, recording, source, !settings.fast);
+    }
+    let stage = build_stage(name, settings)?;
+    let (node, events) = DoraNode::init_from_env().map_err(|e| eyre::eyre!("cannot join the dataflow: {e}"))?;
+    run_stage(stage, node, events)
+}

@@ -1,0 +1,112 @@
+//! The node code driven in-process (no daemon) over the replay recording: every stage's real
+//! `on_input`, messages passed as the Arrow arrays dora would deliver. The dataflow's poses must
+//! equal the one-shot pipeline's (`GraspEstimate`, what `garmentflow grasp` prints) bit for bit.
+
+use std::path::{Path, PathBuf};
+
+use dora_node_api::{DoraArray, IntoArrow, MetadataParameters, Parameter};
+use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Payload, Stage};
+use garmentflow_perception::{GraspEstimate, GraspParams, Strategy};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn arrow(p: Payload) -> DoraArray {
+    match p {
+        Payload::U8(v) => v.into_arrow(),
+        Payload::U16(v) => v.into_arrow(),
+        Payload::U32(v) => v.into_arrow(),
+        Payload::F64(v) => v.into_arrow(),
+    }
+}
+
+type Message = (String, MetadataParameters, DoraArray);
+
+/// Feeds messages to a stage, returning what it sent (output id, metadata, data).
+fn feed(stage: &mut dyn Stage, inputs: Vec<(&str, MetadataParameters, DoraArray)>) -> Vec<Message> {
+    let mut out = Outbox::default();
+    let mut sent = Vec::new();
+    for (id, meta, data) in inputs {
+        stage.on_input(id, &meta, &data, &mut out).unwrap();
+        sent.extend(out.drain().map(|(o, m, p)| (o, m, arrow(p))));
+    }
+    sent
+}
+
+fn take<'a>(messages: &'a [Message], output: &str) -> Vec<&'a Message> {
+    messages.iter().filter(|m| m.0 == output).collect()
+}
+
+fn run_chain(profile: &Path) -> Vec<Message> {
+    let rec = repo().join("tests/recordings/scenes");
+    let settings = NodeSettings {
+        profile: Some(profile.to_path_buf()),
+        camera: Some(rec.join("camera.yaml")),
+        frames: Some(rec.clone()),
+        looping: false,
+        period_ns: 66_000_000,
+        ..Default::default()
+    };
+    let stage = |name: &str| build_stage(name, &settings).unwrap();
+    let (mut camera, mut segmenter, mut clusterer) = (stage("camera"), stage("segmenter"), stage("clusterer"));
+    let (mut skeletoniser, mut sv, mut pose) = (stage("skeletoniser"), stage("surface-variation"), stage("pose"));
+
+    let ticks = (0..5).map(|_| ("tick", MetadataParameters::new(), Vec::<u8>::new().into_arrow())).collect();
+    let frames = feed(camera.as_mut(), ticks);
+    assert!(camera.finished(), "a once-replay is finished after its frames");
+    let as_inputs = |ms: Vec<&Message>, id: &'static str| -> Vec<(&'static str, MetadataParameters, DoraArray)> {
+        ms.into_iter().map(|(_, m, d)| (id, m.clone(), d.clone())).collect()
+    };
+    let mut seg_in = as_inputs(take(&frames, "image"), "image");
+    seg_in.extend(as_inputs(take(&frames, "depth"), "depth"));
+    let masks = feed(segmenter.as_mut(), seg_in);
+    let regions = feed(clusterer.as_mut(), as_inputs(take(&masks, "mask"), "mask"));
+    let centres = feed(skeletoniser.as_mut(), as_inputs(take(&regions, "region"), "region"));
+    // Interleave per frame as a daemon might: region, then depth, then centre.
+    let mut sv_in = Vec::new();
+    for ((r, d), c) in take(&regions, "region").into_iter().zip(take(&frames, "depth")).zip(take(&centres, "centre")) {
+        sv_in.push(("region", r.1.clone(), r.2.clone()));
+        sv_in.push(("depth", d.1.clone(), d.2.clone()));
+        sv_in.push(("centre", c.1.clone(), c.2.clone()));
+    }
+    let regions3d = feed(sv.as_mut(), sv_in);
+    feed(pose.as_mut(), as_inputs(take(&regions3d, "grasp_region"), "grasp_region"))
+}
+
+#[test]
+fn dataflow_nodes_reproduce_the_pipeline_on_every_recorded_frame() {
+    let poses = run_chain(&repo().join("config/regions/collar.yaml"));
+    let names = ["sample", "scene-holes", "scene-two-collars"];
+    assert_eq!(poses.len(), names.len());
+    let rec = repo().join("tests/recordings/scenes");
+    let camera = garmentflow_types::CameraModel::from_yaml_file(&rec.join("camera.yaml")).unwrap();
+    for ((output, meta, data), name) in poses.iter().zip(names) {
+        assert_eq!(output, "grasp_pose");
+        assert_eq!(meta.get("frame_id"), Some(&Parameter::String(name.into())));
+        let got: &[f64] = data.try_into().unwrap();
+        let scene = repo().join("tests/data").join(name);
+        let depth = garmentflow_camera::read_depth_png(&scene.join("depth.png")).unwrap();
+        let mask = garmentflow_segmenter::read_mask_png(&scene.join("mask.png")).unwrap();
+        let e = GraspEstimate::compute(&depth, &mask, &camera, Strategy::Ours, &GraspParams::default()).unwrap();
+        let t = e.pose.grasp.translation;
+        let q = e.pose.rotation_xyzw();
+        assert_eq!(got, &[t.x, t.y, t.z, q[0], q[1], q[2], q[3]], "{name}");
+        let pre = e.pose.pre_grasp.translation;
+        match meta.get("pre_grasp") {
+            Some(Parameter::ListFloat(p)) => assert_eq!(&p[..3], &[pre.x, pre.y, pre.z]),
+            other => panic!("pre_grasp metadata: {other:?}"),
+        }
+    }
+}
+
+#[test]
+fn a_region_the_profile_does_not_see_is_reported_as_no_grasp() {
+    // The waistband profile looks for a green tag: the blue collars are not found.
+    let poses = run_chain(&repo().join("config/regions/waistband.yaml"));
+    assert_eq!(poses.len(), 3);
+    for (_, meta, data) in &poses {
+        assert_eq!(meta.get("no_grasp"), Some(&Parameter::String("empty mask".into())));
+        assert_eq!(data.len(), 0);
+    }
+}

@@ -1,0 +1,67 @@
+# dataflow.yml with a recorded camera: the replay node plays tests/recordings/scenes once
+# (`dora run dataflow.replay.yml`). Apart from the camera node and the camera model of the
+# recording, it must stay identical to dataflow.yml (tests/dataflows.rs checks this).
+nodes:
+  - id: camera
+    build: cargo build --release -p garmentflow
+    path: target/release/garmentflow
+    args: node camera --frames tests/recordings/scenes
+    env:
+      GARMENTFLOW_PROFILE: config/regions/collar.yaml
+      GARMENTFLOW_CAMERA: tests/recordings/scenes/camera.yaml
+    inputs:
+      tick: dora/timer/millis/66
+    outputs:
+      - image
+      - depth
+
+  - id: segmenter
+    path: target/release/garmentflow
+    args: node segmenter
+    env: &cell
+      GARMENTFLOW_PROFILE: config/regions/collar.yaml
+      GARMENTFLOW_CAMERA: tests/recordings/scenes/camera.yaml
+    inputs:
+      image: {source: camera/image, queue_size: 1}
+      depth: {source: camera/depth, queue_size: 1}
+    outputs:
+      - mask
+
+  - id: clusterer
+    path: target/release/garmentflow
+    args: node clusterer
+    env: *cell
+    inputs:
+      mask: {source: segmenter/mask, queue_size: 2}
+    outputs:
+      - region
+
+  - id: skeletoniser
+    path: target/release/garmentflow
+    args: node skeletoniser
+    env: *cell
+    inputs:
+      region: {source: clusterer/region, queue_size: 2}
+    outputs:
+      - centre
+      - skeleton
+
+  - id: surface-variation
+    path: target/release/garmentflow
+    args: node surface-variation
+    env: *cell
+    inputs:
+      depth: {source: camera/depth, queue_size: 4}
+      region: {source: clusterer/region, queue_size: 4}
+      centre: {source: skeletoniser/centre, queue_size: 4}
+    outputs:
+      - grasp_region
+
+  - id: pose
+    path: target/release/garmentflow
+    args: node pose
+    env: *cell
+    inputs:
+      grasp_region: {source: surface-variation/grasp_region, queue_size: 2}
+    outputs:
+      - grasp_pose

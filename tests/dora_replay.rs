@@ -1,0 +1,136 @@
+//! Record and replay through the real dora CLI (`dora run`, dora-rs-cli 1.1 from PyPI, which
+//! `.ci/run` installs): the replay camera's dataflow is recorded to MCAP, and a committed
+//! recording replayed in place of the camera must give back exactly the recorded poses.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use garmentflow_nodes::recording::{read_recording, Recorded};
+use garmentflow_nodes::Payload;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+/// A dataflow for this test: the perception nodes of dataflow.replay.yml run from the test's
+/// binary, `camera` as given, and a recorder of `recorded` (`<node>.<output>` inputs).
+fn dataflow(dir: &Path, camera: &str, recorded: &[&str], output: &Path) -> PathBuf {
+    let bin = env!("CARGO_BIN_EXE_garmentflow");
+    let rec = repo().join("tests/recordings/scenes");
+    let profile = repo().join("config/regions/collar.yaml");
+    let env = format!(
+        "    env:\n      GARMENTFLOW_PROFILE: {}\n      GARMENTFLOW_CAMERA: {}\n",
+        profile.display(),
+        rec.join("camera.yaml").display()
+    );
+    let node = |id: &str, args: &str, inputs: &[(&str, &str)], outputs: &[&str]| {
+        let mut s = format!("  - id: {id}\n    path: {bin}\n    args: {args}\n{env}");
+        if !inputs.is_empty() {
+            s += "    inputs:\n";
+            for (k, v) in inputs {
+                s += &format!("      {k}: {{source: {v}, queue_size: 100}}\n");
+            }
+        }
+        if !outputs.is_empty() {
+            s += &format!("    outputs: [{}]\n", outputs.join(", "));
+        }
+        s
+    };
+    let mut yaml = String::from("nodes:\n");
+    yaml += camera;
+    yaml += &node("segmenter", "node segmenter", &[("image", "camera/image"), ("depth", "camera/depth")], &["mask"]);
+    yaml += &node("clusterer", "node clusterer", &[("mask", "segmenter/mask")], &["region"]);
+    yaml += &node("skeletoniser", "node skeletoniser", &[("region", "clusterer/region")], &["centre", "skeleton"]);
+    yaml += &node(
+        "surface-variation",
+        "node surface-variation",
+        &[("depth", "camera/depth"), ("region", "clusterer/region"), ("centre", "skeletoniser/centre")],
+        &["grasp_region"],
+    );
+    yaml += &node("pose", "node pose", &[("grasp_region", "surface-variation/grasp_region")], &["grasp_pose"]);
+    let inputs: Vec<(String, String)> = recorded.iter().map(|r| (r.to_string(), r.replacen('.', "/", 1))).collect();
+    let inputs: Vec<(&str, &str)> = inputs.iter().map(|(a, b)| (a.as_str(), b.as_str())).collect();
+    yaml += &node("record", &format!("node record --output {}", output.display()), &inputs, &[]);
+    let path = dir.join("dataflow.yml");
+    std::fs::write(&path, yaml).unwrap();
+    path
+}
+
+fn dora_run(dataflow: &Path) {
+    let out = Command::new("dora")
+        .args(["run", "--stop-after", "8s"])
+        .arg(dataflow)
+        .current_dir(dataflow.parent().unwrap())
+        .output()
+        .expect("the dora CLI (pip install dora-rs-cli==1.1.0; .ci/run installs it)");
+    assert!(
+        out.status.success(),
+        "dora run failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn poses(messages: &[Recorded]) -> Vec<(String, Vec<f64>)> {
+    messages
+        .iter()
+        .filter(|m| m.topic == "pose/grasp_pose")
+        .map(|m| {
+            let frame = match m.metadata.get("frame_id") {
+                Some(dora_node_api::Parameter::String(s)) => s.clone(),
+                other => panic!("frame_id: {other:?}"),
+            };
+            let Payload::F64(v) = &m.payload else { panic!("grasp_pose is Float64") };
+            (frame, v.clone())
+        })
+        .collect()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gf-dora-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn committed_recording_replayed_in_place_of_the_camera_reproduces_its_poses() {
+    let dir = scratch("replay");
+    let recording = repo().join("tests/recordings/scenes.mcap");
+    let recorded = poses(&read_recording(&recording).unwrap());
+    assert_eq!(recorded.len(), 3, "the committed recording holds three frames' poses");
+
+    let out = dir.join("replayed.mcap");
+    let replay = format!(
+        "  - id: camera\n    path: {}\n    args: node replay --recording {} --source camera\n    inputs:\n      tick: dora/timer/millis/100\n    outputs: [image, depth]\n",
+        env!("CARGO_BIN_EXE_garmentflow"),
+        recording.display()
+    );
+    dora_run(&dataflow(&dir, &replay, &["pose.grasp_pose"], &out));
+    let replayed = poses(&read_recording(&out).unwrap());
+    assert_eq!(replayed, recorded, "poses differ from the recording");
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn recording_a_run_captures_camera_frames_and_poses() {
+    let dir = scratch("record");
+    let out = dir.join("run.mcap");
+    let camera = format!(
+        "  - id: camera\n    path: {}\n    args: node camera --frames {} --camera {}\n    inputs:\n      tick: dora/timer/millis/100\n    outputs: [image, depth]\n",
+        env!("CARGO_BIN_EXE_garmentflow"),
+        repo().join("tests/recordings/scenes").display(),
+        repo().join("tests/recordings/scenes/camera.yaml").display()
+    );
+    dora_run(&dataflow(&dir, &camera, &["camera.image", "camera.depth", "pose.grasp_pose"], &out));
+    let messages = read_recording(&out).unwrap();
+    let count = |t: &str| messages.iter().filter(|m| m.topic == t).count();
+    assert_eq!((count("camera/depth"), count("camera/image"), count("pose/grasp_pose")), (3, 3, 3));
+    // Same recording, same poses: the committed recording was made this way, and is remade with
+    // GARMENTFLOW_BLESS=1 cargo test --test dora_replay recording_a_run
+    let committed = repo().join("tests/recordings/scenes.mcap");
+    if std::env::var_os("GARMENTFLOW_BLESS").is_some() {
+        std::fs::copy(&out, &committed).unwrap();
+    }
+    assert_eq!(poses(&messages), poses(&read_recording(&committed).unwrap()));
+    std::fs::remove_dir_all(dir).ok();
+}
