@@ -14,9 +14,9 @@ fn repo() -> PathBuf {
 
 /// A dataflow for this test: the perception nodes of dataflow.replay.yml run from the test's
 /// binary, `camera` as given, and a recorder of `recorded` (`<node>.<output>` inputs).
-fn dataflow(dir: &Path, camera: &str, recorded: &[&str], output: &Path) -> PathBuf {
+fn dataflow(dir: &Path, recording: &str, camera: &str, recorded: &[&str], output: &Path) -> PathBuf {
     let bin = env!("CARGO_BIN_EXE_garmentflow");
-    let rec = repo().join("tests/recordings/scenes");
+    let rec = repo().join("tests/recordings").join(recording);
     let profile = repo().join("config/regions/collar.yaml");
     let env = format!(
         "    env:\n      GARMENTFLOW_PROFILE: {}\n      GARMENTFLOW_CAMERA: {}\n",
@@ -56,7 +56,12 @@ fn dataflow(dir: &Path, camera: &str, recorded: &[&str], output: &Path) -> PathB
     path
 }
 
+/// One dataflow at a time: two at once on a 2-core machine make dora's data plane drop messages
+/// under congestion (dora-rs/dora#3397).
+static DORA: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn dora_run(dataflow: &Path) {
+    let _one_at_a_time = DORA.lock().unwrap_or_else(|e| e.into_inner());
     let out = Command::new("dora")
         .args(["run", "--stop-after", "8s"])
         .arg(dataflow)
@@ -92,45 +97,58 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-#[test]
-fn committed_recording_replayed_in_place_of_the_camera_reproduces_its_poses() {
-    let dir = scratch("replay");
-    let recording = repo().join("tests/recordings/scenes.mcap");
-    let recorded = poses(&read_recording(&recording).unwrap());
-    assert_eq!(recorded.len(), 3, "the committed recording holds three frames' poses");
+/// The committed recordings: a replay folder `tests/recordings/<name>/` and its MCAP recording
+/// `tests/recordings/<name>.mcap`, with the number of frames.
+const RECORDINGS: [(&str, usize); 2] = [("scenes", 3), ("tilted", 1)];
 
-    let out = dir.join("replayed.mcap");
-    let replay = format!(
-        "  - id: camera\n    path: {}\n    args: node replay --recording {} --source camera\n    inputs:\n      tick: dora/timer/millis/100\n    outputs: [image, depth]\n",
-        env!("CARGO_BIN_EXE_garmentflow"),
-        recording.display()
-    );
-    dora_run(&dataflow(&dir, &replay, &["pose.grasp_pose"], &out));
-    let replayed = poses(&read_recording(&out).unwrap());
-    assert_eq!(replayed, recorded, "poses differ from the recording");
-    std::fs::remove_dir_all(dir).ok();
+#[test]
+fn committed_recordings_replayed_in_place_of_the_camera_reproduce_their_poses() {
+    for (name, frames) in RECORDINGS {
+        let dir = scratch(&format!("replay-{name}"));
+        let recording = repo().join(format!("tests/recordings/{name}.mcap"));
+        let recorded = poses(&read_recording(&recording).unwrap());
+        assert_eq!(recorded.len(), frames, "{name}: poses in the committed recording");
+
+        let out = dir.join("replayed.mcap");
+        let replay = format!(
+            "  - id: camera\n    path: {}\n    args: node replay --recording {} --source camera --speed 0.5\n    inputs:\n      tick: dora/timer/millis/100\n    outputs: [image, depth]\n",
+            env!("CARGO_BIN_EXE_garmentflow"),
+            recording.display()
+        );
+        dora_run(&dataflow(&dir, name, &replay, &["pose.grasp_pose"], &out));
+        let replayed = poses(&read_recording(&out).unwrap());
+        assert_eq!(replayed, recorded, "{name}: poses differ from the recording");
+        std::fs::remove_dir_all(dir).ok();
+    }
 }
 
 #[test]
 fn recording_a_run_captures_camera_frames_and_poses() {
-    let dir = scratch("record");
-    let out = dir.join("run.mcap");
-    let camera = format!(
-        "  - id: camera\n    path: {}\n    args: node camera --frames {} --camera {}\n    inputs:\n      tick: dora/timer/millis/100\n    outputs: [image, depth]\n",
-        env!("CARGO_BIN_EXE_garmentflow"),
-        repo().join("tests/recordings/scenes").display(),
-        repo().join("tests/recordings/scenes/camera.yaml").display()
-    );
-    dora_run(&dataflow(&dir, &camera, &["camera.image", "camera.depth", "pose.grasp_pose"], &out));
-    let messages = read_recording(&out).unwrap();
-    let count = |t: &str| messages.iter().filter(|m| m.topic == t).count();
-    assert_eq!((count("camera/depth"), count("camera/image"), count("pose/grasp_pose")), (3, 3, 3));
-    // Same recording, same poses: the committed recording was made this way, and is remade with
-    // GARMENTFLOW_BLESS=1 cargo test --test dora_replay recording_a_run
-    let committed = repo().join("tests/recordings/scenes.mcap");
-    if std::env::var_os("GARMENTFLOW_BLESS").is_some() {
-        std::fs::copy(&out, &committed).unwrap();
+    for (name, frames) in RECORDINGS {
+        let dir = scratch(&format!("record-{name}"));
+        let out = dir.join("run.mcap");
+        let folder = repo().join("tests/recordings").join(name);
+        let camera = format!(
+            "  - id: camera\n    path: {}\n    args: node camera --frames {} --camera {}\n    inputs:\n      tick: dora/timer/millis/100\n    outputs: [image, depth]\n",
+            env!("CARGO_BIN_EXE_garmentflow"),
+            folder.display(),
+            folder.join("camera.yaml").display()
+        );
+        dora_run(&dataflow(&dir, name, &camera, &["camera.image", "camera.depth", "pose.grasp_pose"], &out));
+        let messages = read_recording(&out).unwrap();
+        let count = |t: &str| messages.iter().filter(|m| m.topic == t).count();
+        assert_eq!(
+            (count("camera/depth"), count("camera/image"), count("pose/grasp_pose")),
+            (frames, frames, frames),
+            "{name}"
+        );
+        // Same recording, same poses: the committed recordings were made this way, and are remade
+        // with GARMENTFLOW_BLESS=1 cargo test -p garmentflow --test dora_replay recording_a_run
+        let committed = repo().join(format!("tests/recordings/{name}.mcap"));
+        if std::env::var_os("GARMENTFLOW_BLESS").is_some() {
+            std::fs::copy(&out, &committed).unwrap();
+        }
+        assert_eq!(poses(&messages), poses(&read_recording(&committed).unwrap()), "{name}");
+        std::fs::remove_dir_all(dir).ok();
     }
-    assert_eq!(poses(&messages), poses(&read_recording(&committed).unwrap()));
-    std::fs::remove_dir_all(dir).ok();
 }

@@ -22,6 +22,10 @@ enum Command {
     Grasp(commands::grasp::GraspArgs),
     /// Run one of the dataflow's nodes (dora starts these; see dataflow.yml).
     Node(commands::node::NodeArgs),
+    /// Run a dataflow with a recorder of its outputs added (an MCAP file).
+    Record(commands::recording::RecordArgs),
+    /// Run a dataflow with one node replaced by its recorded outputs.
+    Replay(commands::recording::ReplayArgs),
 }
 
 fn main() -> ExitCode {
@@ -36,5 +40,7 @@ fn main() -> ExitCode {
     match cli.command {
         Command::Grasp(args) => commands::grasp::run(&args),
         Command::Node(args) => commands::node::run(&args),
+        Command::Record(args) => commands::recording::record(&args),
+        Command::Replay(args) => commands::recording::replay(&args),
     }
 }

@@ -11,6 +11,7 @@ use garmentflow_perception::{GraspParams, Strategy};
 pub use garmentflow_segmenter::HsvRange;
 use garmentflow_surface_variation::CloudParams;
 use garmentflow_types::camera::yaml_error;
+use garmentflow_types::error::yaml_line_of;
 use garmentflow_types::InputError;
 use serde::Deserialize;
 
@@ -55,12 +56,6 @@ impl RegionProfile {
         let raw: RawProfile = serde_yaml::from_str(text).map_err(|e| yaml_error(path, &e))?;
         raw.validate(text, path)
     }
-}
-
-/// The 1-based line on which `key:` first appears (for errors found after parsing).
-fn line_of(text: &str, key: &str) -> usize {
-    let pattern = format!("{key}:");
-    text.lines().position(|l| l.trim_start().starts_with(&pattern)).map_or(1, |i| i + 1)
 }
 
 #[derive(Deserialize)]
@@ -111,7 +106,7 @@ struct RawPose {
 
 impl RawProfile {
     fn validate(self, text: &str, path: &Path) -> Result<RegionProfile, InputError> {
-        let err = |key: &str, msg: String| InputError::at(path, line_of(text, key), 1, msg);
+        let err = |key: &str, msg: String| InputError::at(path, yaml_line_of(text, key), 1, msg);
         let defaults = GraspParams::default();
         let sv = &self.surface_variation;
         let positive = |key: &str, v: Option<f64>, default: f64| -> Result<f64, InputError> {

@@ -52,6 +52,8 @@ pub struct NodeSettings {
     pub source: Option<String>,
     /// replay: as fast as possible instead of at the recorded timing.
     pub fast: bool,
+    /// replay: timing scale (1.0 = recorded timing, 0.5 = half speed).
+    pub speed: f64,
 }
 
 fn need<'a>(value: &'a Option<PathBuf>, flag: &str, node: &str) -> eyre::Result<&'a PathBuf> {
@@ -94,7 +96,11 @@ pub fn run_node(name: &str, settings: &NodeSettings) -> eyre::Result<()> {
         let recording = need(&settings.recording, "--recording", name)?;
         let source = settings.source.as_deref().ok_or_else(|| eyre::eyre!("node `replay` needs --source"))?;
         let (node, events) = DoraNode::init_from_env().map_err(|e| eyre::eyre!("cannot join the dataflow: {e}"))?;
-        return run_replay(node, events, recording, source, !settings.fast);
+        if !(settings.speed.is_finite() && settings.speed > 0.0) {
+            eyre::bail!("--speed must be positive, got {}", settings.speed);
+        }
+        let speed = (!settings.fast).then_some(settings.speed);
+        return run_replay(node, events, recording, source, speed);
     }
     let stage = build_stage(name, settings)?;
     let (node, events) = DoraNode::init_from_env().map_err(|e| eyre::eyre!("cannot join the dataflow: {e}"))?;

@@ -54,13 +54,7 @@ pub fn run_stage(mut stage: Box<dyn Stage>, mut node: DoraNode, mut events: Even
                     eprintln!("warning: {} input `{id}`: {e:#}", node.id());
                 }
                 for (output, params, payload) in out.drain() {
-                    let sent = match payload {
-                        Payload::U8(v) => node.send_output(output.into(), params, v.into_arrow()),
-                        Payload::U16(v) => node.send_output(output.into(), params, v.into_arrow()),
-                        Payload::U32(v) => node.send_output(output.into(), params, v.into_arrow()),
-                        Payload::F64(v) => node.send_output(output.into(), params, v.into_arrow()),
-                    };
-                    sent.map_err(|e| eyre::eyre!("sending an output: {e}"))?;
+                    send(&mut node, output, params, payload)?;
                 }
                 if stage.finished() {
                     linger(&mut events);
@@ -91,4 +85,15 @@ pub fn linger(events: &mut EventStream) {
             Some(_) => {}
         }
     }
+}
+
+/// Sends one payload as output `output`.
+pub fn send(node: &mut DoraNode, output: String, params: MetadataParameters, payload: Payload) -> eyre::Result<()> {
+    let sent = match payload {
+        Payload::U8(v) => node.send_output(output.into(), params, v.into_arrow()),
+        Payload::U16(v) => node.send_output(output.into(), params, v.into_arrow()),
+        Payload::U32(v) => node.send_output(output.into(), params, v.into_arrow()),
+        Payload::F64(v) => node.send_output(output.into(), params, v.into_arrow()),
+    };
+    sent.map_err(|e| eyre::eyre!("sending an output: {e}"))
 }

@@ -52,6 +52,22 @@ impl Outbox {
         self.items.push((output.to_string(), metadata, payload));
     }
 
+    /// Sends `output` empty and marked `no_grasp: reason`, keeping the frame's identity.
+    pub fn send_no_grasp(&mut self, output: &str, upstream: &MetadataParameters, reason: &str, empty: Payload) {
+        self.send(output, no_grasp_metadata(upstream, reason), empty);
+    }
+
+    /// If `upstream` is marked `no_grasp`, passes the mark on as `output` and returns true.
+    pub fn forward_no_grasp(&mut self, output: &str, upstream: &MetadataParameters, empty: Payload) -> bool {
+        match no_grasp(upstream) {
+            Some(reason) => {
+                self.send_no_grasp(output, upstream, &reason, empty);
+                true
+            }
+            None => false,
+        }
+    }
+
     /// Takes the queued outputs.
     pub fn drain(&mut self) -> impl Iterator<Item = (String, MetadataParameters, Payload)> + '_ {
         self.items.drain(..)

@@ -12,7 +12,7 @@ use garmentflow_skeletoniser::skeletonize;
 use garmentflow_types::{CameraModel, Pca, Pixel, Point3};
 
 use crate::join::{FrameJoin, Received};
-use crate::message::{self, frame_id, frame_metadata, mask_message, no_grasp, no_grasp_metadata, Outbox, Payload};
+use crate::message::{self, frame_id, frame_metadata, mask_message, no_grasp, Outbox, Payload};
 use crate::Stage;
 
 /// `mask` → largest cluster, dilated → `region` (mono8).
@@ -29,15 +29,12 @@ impl Stage for Clusterer {
         data: &DoraArray,
         out: &mut Outbox,
     ) -> eyre::Result<()> {
-        if let Some(reason) = no_grasp(meta) {
-            out.send("region", no_grasp_metadata(meta, &reason), Payload::U8(Vec::new()));
+        if out.forward_no_grasp("region", meta, Payload::U8(Vec::new())) {
             return Ok(());
         }
         let mask = message::read_mask(meta, data)?;
         match extract_largest_cluster(&mask, self.distance_threshold) {
-            None => {
-                out.send("region", no_grasp_metadata(meta, &NoGrasp::EmptyMask.to_string()), Payload::U8(Vec::new()))
-            }
+            None => out.send_no_grasp("region", meta, &NoGrasp::EmptyMask.to_string(), Payload::U8(Vec::new())),
             Some(c) => {
                 let (mut m, payload) = mask_message(&c.dilated, meta);
                 m.insert("cluster_pixels".into(), Parameter::Integer(c.cluster_pixels as i64));
@@ -60,8 +57,7 @@ impl Stage for Skeletoniser {
         data: &DoraArray,
         out: &mut Outbox,
     ) -> eyre::Result<()> {
-        if let Some(reason) = no_grasp(meta) {
-            out.send("centre", no_grasp_metadata(meta, &reason), Payload::U32(Vec::new()));
+        if out.forward_no_grasp("centre", meta, Payload::U32(Vec::new())) {
             return Ok(());
         }
         let region = message::read_mask(meta, data)?;
@@ -110,7 +106,7 @@ impl Stage for SurfaceVariation {
         };
         let (depth, region, centre) = (&parts[0], &parts[1], &parts[2]);
         if let Some(reason) = no_grasp(&region.metadata).or_else(|| no_grasp(&centre.metadata)) {
-            out.send("grasp_region", no_grasp_metadata(&depth.metadata, &reason), Payload::F64(Vec::new()));
+            out.send_no_grasp("grasp_region", &depth.metadata, &reason, Payload::F64(Vec::new()));
             return Ok(());
         }
         let depth_image = message::read_depth(&depth.metadata, &depth.data)?;
@@ -133,11 +129,9 @@ impl Stage for SurfaceVariation {
             eyre::bail!("region, centre and depth of frame {} do not agree in size", message::frame_id(meta)?);
         }
         match CloudStage::compute(&depth_image, &self.camera, &region_mask, Pixel::new(u, v), &self.params) {
-            Err(reason) => out.send(
-                "grasp_region",
-                no_grasp_metadata(&depth.metadata, &reason.to_string()),
-                Payload::F64(Vec::new()),
-            ),
+            Err(reason) => {
+                out.send_no_grasp("grasp_region", &depth.metadata, &reason.to_string(), Payload::F64(Vec::new()))
+            }
             Ok(cloud) => {
                 let chosen = cloud.choose(self.strategy, &self.params);
                 let mut values = Vec::with_capacity(3 * (chosen.neighbourhood.len() + 1));
@@ -177,7 +171,7 @@ impl Stage for PoseStage {
     ) -> eyre::Result<()> {
         if let Some(reason) = no_grasp(meta) {
             println!("frame {}: no grasp ({reason})", message::frame_id(meta).unwrap_or_default());
-            out.send("grasp_pose", no_grasp_metadata(meta, &reason), Payload::F64(Vec::new()));
+            out.send_no_grasp("grasp_pose", meta, &reason, Payload::F64(Vec::new()));
             return Ok(());
         }
         let values: &[f64] = data.try_into().map_err(|e| eyre::eyre!("grasp_region is not Float64: {e}"))?;

@@ -13,7 +13,7 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use dora_node_api::{DoraArray, DoraNode, Event, EventStream, IntoArrow, MetadataParameters};
+use dora_node_api::{DoraArray, DoraNode, Event, EventStream, MetadataParameters};
 use mcap::records::MessageHeader;
 
 use crate::message::{Outbox, Payload};
@@ -198,17 +198,35 @@ pub fn read_recording(path: &Path) -> eyre::Result<Vec<Recorded>> {
     Ok(out)
 }
 
+/// The attachment called `name` in a recording (the recorder attaches `dataflow.yml`), if any.
+pub fn read_attachment(path: &Path, name: &str) -> eyre::Result<Option<Vec<u8>>> {
+    let bytes = std::fs::read(path).map_err(|e| eyre::eyre!("{}: cannot read: {e}", path.display()))?;
+    let reader =
+        mcap::read::LinearReader::new(&bytes).map_err(|e| eyre::eyre!("{}: not an MCAP file: {e}", path.display()))?;
+    for record in reader {
+        if let mcap::records::Record::Attachment { header, data, .. } =
+            record.map_err(|e| eyre::eyre!("{}: corrupt MCAP: {e}", path.display()))?
+        {
+            if header.name == name {
+                return Ok(Some(data.into_owned()));
+            }
+        }
+    }
+    Ok(None)
+}
+
 /// The `replay` node: republishes the recorded outputs of node `source` (topics `source/*`) as
 /// its own outputs of the same names, at their recorded relative timing or as fast as possible.
 /// It starts on its first input (a timer wired as `tick`) and idles after the last message
-/// until the dataflow stops. `realtime: false` sends as fast as possible; dora 1.1 was seen to
-/// lose messages of such bursts, so tests keep the recorded timing.
+/// until the dataflow stops. `speed` scales the recorded timing (2.0: twice as fast); `None`
+/// sends as fast as possible. dora 1.1's zenoh data plane can drop messages under congestion
+/// (dora-rs/dora#3397), which bursts and a loaded machine provoke: regression tests replay slower.
 pub fn run_replay(
     mut node: DoraNode,
     mut events: EventStream,
     recording: &Path,
     source: &str,
-    realtime: bool,
+    speed: Option<f64>,
 ) -> eyre::Result<()> {
     let prefix = format!("{source}/");
     let messages: Vec<Recorded> =
@@ -227,8 +245,8 @@ pub fn run_replay(
     }
     let (start, first) = (Instant::now(), messages[0].log_time);
     for m in messages {
-        if realtime {
-            let due = start + Duration::from_nanos(m.log_time - first);
+        if let Some(speed) = speed {
+            let due = start + Duration::from_nanos(m.log_time - first).div_f64(speed);
             // Waiting on the event stream lets a stop interrupt the replay.
             while let Some(wait) = due.checked_duration_since(Instant::now()) {
                 match events.recv_timeout(wait) {
@@ -238,14 +256,7 @@ pub fn run_replay(
                 }
             }
         }
-        let output = m.topic[prefix.len()..].to_string();
-        let sent = match m.payload {
-            Payload::U8(v) => node.send_output(output.into(), m.metadata, v.into_arrow()),
-            Payload::U16(v) => node.send_output(output.into(), m.metadata, v.into_arrow()),
-            Payload::U32(v) => node.send_output(output.into(), m.metadata, v.into_arrow()),
-            Payload::F64(v) => node.send_output(output.into(), m.metadata, v.into_arrow()),
-        };
-        sent.map_err(|e| eyre::eyre!("sending a replayed output: {e}"))?;
+        crate::send(&mut node, m.topic[prefix.len()..].to_string(), m.metadata, m.payload)?;
     }
     crate::linger(&mut events);
     Ok(())

@@ -10,7 +10,7 @@ use std::path::Path;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
-use crate::error::InputError;
+use crate::error::{yaml_line_of, InputError};
 use crate::geometry::{Point3, Pose};
 
 /// Default depth scale of a RealSense D4xx: one raw unit is one millimetre.
@@ -81,12 +81,6 @@ pub fn yaml_error(path: &Path, e: &serde_yaml::Error) -> InputError {
     }
 }
 
-/// The 1-based line on which `key:` first appears, for errors found after parsing.
-fn line_of(text: &str, key: &str) -> usize {
-    let pattern = format!("{key}:");
-    text.lines().position(|l| l.trim_start().starts_with(&pattern)).map_or(1, |i| i + 1)
-}
-
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawCamera {
@@ -131,7 +125,7 @@ struct RawExtrinsics {
 
 impl RawCamera {
     fn validate(self, text: &str, path: &Path) -> Result<CameraModel, InputError> {
-        let err = |key: &str, msg: String| InputError::at(path, line_of(text, key), 1, msg);
+        let err = |key: &str, msg: String| InputError::at(path, yaml_line_of(text, key), 1, msg);
         if self.image_width == 0 || self.image_height == 0 {
             return Err(err("image_width", "image_width and image_height must be positive".into()));
         }

@@ -47,3 +47,10 @@ impl fmt::Display for InputError {
 }
 
 impl std::error::Error for InputError {}
+
+/// The 1-based line on which `key:` first appears in YAML `text`, for errors found after parsing
+/// (a value out of range); 1 when the key is absent.
+pub fn yaml_line_of(text: &str, key: &str) -> usize {
+    let pattern = format!("{key}:");
+    text.lines().position(|l| l.trim_start().starts_with(&pattern)).map_or(1, |i| i + 1)
+}

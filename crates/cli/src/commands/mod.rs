@@ -2,3 +2,4 @@
 
 pub mod grasp;
 pub mod node;
+pub mod recording;

@@ -41,6 +41,9 @@ pub struct NodeArgs {
     /// replay: as fast as possible rather than at the recorded timing.
     #[arg(long)]
     fast: bool,
+    /// replay: timing scale, 1.0 = as recorded, 0.5 = half speed.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
 }
 
 /// Runs the node; configuration errors exit 1 with one line.
@@ -56,6 +59,7 @@ pub fn run(args: &NodeArgs) -> ExitCode {
         recording: args.recording.clone(),
         source: args.source.clone(),
         fast: args.fast,
+        speed: args.speed,
     };
     match run_node(&args.name, &settings) {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,185 @@
+//! `garmentflow record` and `garmentflow replay`: write a modified dataflow (a recorder added, or
+//! a node replaced by its recording) next to the original and run it with the dora CLI.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, ExitCode};
+
+use clap::Args;
+use garmentflow_nodes::recording::read_attachment;
+use serde_yaml::{Mapping, Value};
+
+/// Arguments of `garmentflow record`.
+#[derive(Args)]
+pub struct RecordArgs {
+    /// The dataflow to run and record.
+    dataflow: PathBuf,
+    /// The MCAP file to write.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Only these outputs (`node/output`, repeatable); default: every output of every node.
+    #[arg(long = "topic")]
+    topics: Vec<String>,
+    /// Passed to `dora run --stop-after` (e.g. 30s).
+    #[arg(long)]
+    stop_after: Option<String>,
+}
+
+/// Arguments of `garmentflow replay`.
+#[derive(Args)]
+pub struct ReplayArgs {
+    /// The MCAP recording.
+    recording: PathBuf,
+    /// The node whose recorded outputs replace it.
+    #[arg(long)]
+    replace: String,
+    /// The dataflow to run; default: the one attached to the recording (written beside it).
+    #[arg(long)]
+    dataflow: Option<PathBuf>,
+    /// Record the replayed run's outputs to this MCAP file (compare it with the recording).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Passed to `dora run --stop-after` (e.g. 30s).
+    #[arg(long)]
+    stop_after: Option<String>,
+}
+
+fn fail(message: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {message}");
+    ExitCode::from(1)
+}
+
+fn absolute(p: &Path) -> PathBuf {
+    std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+fn load(path: &Path) -> Result<Value, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let doc: Value =
+        serde_yaml::from_str(&text).map_err(|e| garmentflow_types::camera::yaml_error(path, &e).to_string())?;
+    if !doc["nodes"].is_sequence() {
+        return Err(format!("{}: no `nodes` list: not a dora dataflow", path.display()));
+    }
+    Ok(doc)
+}
+
+fn nodes(doc: &mut Value) -> &mut Vec<Value> {
+    doc.get_mut("nodes").and_then(Value::as_sequence_mut).expect("checked by load")
+}
+
+/// Every `node/output` the dataflow declares.
+fn all_outputs(doc: &Value) -> Vec<String> {
+    let mut out = Vec::new();
+    for node in doc["nodes"].as_sequence().into_iter().flatten() {
+        let id = node["id"].as_str().unwrap_or_default();
+        for o in node["outputs"].as_sequence().into_iter().flatten() {
+            if let Some(o) = o.as_str() {
+                out.push(format!("{id}/{o}"));
+            }
+        }
+    }
+    out
+}
+
+fn recorder_node(output: &Path, dataflow: Option<&Path>, topics: &[String]) -> Value {
+    let exe = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("garmentflow"));
+    let mut args = format!("node record --output {}", absolute(output).display());
+    if let Some(d) = dataflow {
+        args += &format!(" --dataflow {}", absolute(d).display());
+    }
+    let mut inputs = Mapping::new();
+    for t in topics {
+        let mut input = Mapping::new();
+        input.insert("source".into(), t.clone().into());
+        input.insert("queue_size".into(), 100.into());
+        inputs.insert(t.replacen('/', ".", 1).into(), Value::Mapping(input));
+    }
+    let mut node = Mapping::new();
+    node.insert("id".into(), "record".into());
+    node.insert("path".into(), exe.display().to_string().into());
+    node.insert("args".into(), args.into());
+    node.insert("inputs".into(), Value::Mapping(inputs));
+    Value::Mapping(node)
+}
+
+fn write_and_run(doc: &Value, path: &Path, stop_after: Option<&str>) -> ExitCode {
+    let text = match serde_yaml::to_string(doc) {
+        Ok(t) => format!("# written by garmentflow: edit the original, not this file\n{t}"),
+        Err(e) => return fail(e),
+    };
+    if let Err(e) = std::fs::write(path, text) {
+        return fail(format!("{}: cannot write: {e}", path.display()));
+    }
+    eprintln!("running {}", path.display());
+    let mut cmd = Command::new("dora");
+    cmd.arg("run").arg(path);
+    if let Some(s) = stop_after {
+        cmd.args(["--stop-after", s]);
+    }
+    match cmd.status() {
+        Ok(status) if status.success() => ExitCode::SUCCESS,
+        Ok(status) => fail(format!("dora run exited with {status}")),
+        Err(e) => fail(format!("cannot run the dora CLI ({e}); install it with ./run setup")),
+    }
+}
+
+/// `garmentflow record`.
+pub fn record(args: &RecordArgs) -> ExitCode {
+    let mut doc = match load(&args.dataflow) {
+        Ok(d) => d,
+        Err(e) => return fail(e),
+    };
+    let topics = if args.topics.is_empty() { all_outputs(&doc) } else { args.topics.clone() };
+    let known = all_outputs(&doc);
+    if let Some(t) = topics.iter().find(|t| !known.contains(t)) {
+        return fail(format!("{}: no node declares output `{t}`", args.dataflow.display()));
+    }
+    let recorder = recorder_node(&args.output, Some(&args.dataflow), &topics);
+    nodes(&mut doc).push(recorder);
+    let stem = args.dataflow.file_stem().unwrap_or_default().to_string_lossy();
+    let written = args.dataflow.with_file_name(format!("{stem}.record.yml"));
+    write_and_run(&doc, &written, args.stop_after.as_deref())
+}
+
+/// `garmentflow replay`.
+pub fn replay(args: &ReplayArgs) -> ExitCode {
+    let (mut doc, beside) = match &args.dataflow {
+        Some(d) => match load(d) {
+            Ok(doc) => (doc, d.clone()),
+            Err(e) => return fail(e),
+        },
+        None => match read_attachment(&args.recording, "dataflow.yml") {
+            Ok(Some(bytes)) => match serde_yaml::from_slice::<Value>(&bytes) {
+                Ok(doc) if doc["nodes"].is_sequence() => (doc, PathBuf::from("dataflow.yml")),
+                _ => return fail(format!("{}: the attached dataflow.yml is not a dataflow", args.recording.display())),
+            },
+            Ok(None) => return fail(format!("{}: no dataflow attached; pass --dataflow", args.recording.display())),
+            Err(e) => return fail(format!("{e:#}")),
+        },
+    };
+    let exe = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("garmentflow"));
+    let list = nodes(&mut doc);
+    // The recorder of the original run is not part of the replayed cell.
+    list.retain(|n| n["id"].as_str() != Some("record"));
+    let Some(node) = list.iter_mut().find(|n| n["id"].as_str() == Some(args.replace.as_str())) else {
+        return fail(format!("the dataflow has no node `{}`", args.replace));
+    };
+    let outputs = node["outputs"].clone();
+    let mut replacement = Mapping::new();
+    replacement.insert("id".into(), args.replace.clone().into());
+    replacement.insert("path".into(), exe.display().to_string().into());
+    let play = format!("node replay --recording {} --source {}", absolute(&args.recording).display(), args.replace);
+    replacement.insert("args".into(), play.into());
+    let mut inputs = Mapping::new();
+    inputs.insert("tick".into(), "dora/timer/millis/100".into());
+    replacement.insert("inputs".into(), Value::Mapping(inputs));
+    replacement.insert("outputs".into(), outputs);
+    *node = Value::Mapping(replacement);
+    if let Some(out) = &args.output {
+        let topics: Vec<String> =
+            all_outputs(&doc).into_iter().filter(|t| !t.starts_with(&format!("{}/", args.replace))).collect();
+        nodes(&mut doc).push(recorder_node(out, None, &topics));
+    }
+    let stem = args.recording.file_stem().unwrap_or_default().to_string_lossy();
+    let written = beside.with_file_name(format!("{stem}.replay.yml"));
+    write_and_run(&doc, &written, args.stop_after.as_deref())
+}
