@@ -28,7 +28,7 @@ fn dataflow(dir: &Path, recording: &str, camera: &str, recorded: &[&str], output
         if !inputs.is_empty() {
             s += "    inputs:\n";
             for (k, v) in inputs {
-                s += &format!("      {k}: {{source: {v}, queue_size: 100}}\n");
+                s += &format!("      {k}: {{source: {v}, queue_size: 100, queue_policy: backpressure}}\n");
             }
         }
         if !outputs.is_empty() {
@@ -48,9 +48,11 @@ fn dataflow(dir: &Path, recording: &str, camera: &str, recorded: &[&str], output
         &["grasp_region"],
     );
     yaml += &node("pose", "node pose", &[("grasp_region", "surface-variation/grasp_region")], &["grasp_pose"]);
-    let inputs: Vec<(String, String)> = recorded.iter().map(|r| (r.to_string(), r.replacen('.', "/", 1))).collect();
-    let inputs: Vec<(&str, &str)> = inputs.iter().map(|(a, b)| (a.as_str(), b.as_str())).collect();
-    yaml += &node("record", &format!("node record --output {}", output.display()), &inputs, &[]);
+    if !recorded.is_empty() {
+        let inputs: Vec<(String, String)> = recorded.iter().map(|r| (r.to_string(), r.replacen('.', "/", 1))).collect();
+        let inputs: Vec<(&str, &str)> = inputs.iter().map(|(a, b)| (a.as_str(), b.as_str())).collect();
+        yaml += &node("record", &format!("node record --output {}", output.display()), &inputs, &[]);
+    }
     let path = dir.join("dataflow.yml");
     std::fs::write(&path, yaml).unwrap();
     path
@@ -151,4 +153,46 @@ fn recording_a_run_captures_camera_frames_and_poses() {
         assert_eq!(poses(&messages), poses(&read_recording(&committed).unwrap()), "{name}");
         std::fs::remove_dir_all(dir).ok();
     }
+}
+
+#[test]
+fn record_and_replay_commands_round_trip_a_dataflow() {
+    let dir = scratch("commands");
+    let folder = repo().join("tests/recordings/scenes");
+    let camera = format!(
+        "  - id: camera\n    path: {}\n    args: node camera --frames {} --camera {}\n    inputs:\n      tick: dora/timer/millis/200\n    outputs: [image, depth]\n",
+        env!("CARGO_BIN_EXE_garmentflow"),
+        folder.display(),
+        folder.join("camera.yaml").display()
+    );
+    let plain = dataflow(&dir, "scenes", &camera, &[], Path::new("unused"));
+    let garmentflow = |args: &[&str]| {
+        let _one_at_a_time = DORA.lock().unwrap_or_else(|e| e.into_inner());
+        let out = Command::new(env!("CARGO_BIN_EXE_garmentflow")).args(args).current_dir(&dir).output().unwrap();
+        assert!(out.status.success(), "garmentflow {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    };
+    garmentflow(&["record", plain.to_str().unwrap(), "-o", "run.mcap", "--stop-after", "6s"]);
+    assert!(dir.join("dataflow.record.yml").exists());
+    let recorded = read_recording(&dir.join("run.mcap")).unwrap();
+    assert_eq!(poses(&recorded).len(), 3);
+    // Every declared output was recorded.
+    for topic in [
+        "camera/image",
+        "camera/depth",
+        "segmenter/mask",
+        "clusterer/region",
+        "skeletoniser/centre",
+        "surface-variation/grasp_region",
+    ] {
+        assert_eq!(recorded.iter().filter(|m| m.topic == topic).count(), 3, "{topic}");
+    }
+    // Replay from the dataflow attached to the recording.
+    garmentflow(&["replay", "run.mcap", "--replace", "camera", "-o", "replayed.mcap", "--stop-after", "6s"]);
+    let replayed = read_recording(&dir.join("replayed.mcap")).unwrap();
+    assert_eq!(poses(&replayed), poses(&recorded));
+    assert!(
+        replayed.iter().all(|m| !m.topic.starts_with("camera/")),
+        "the replayed node's outputs are not re-recorded"
+    );
+    std::fs::remove_dir_all(dir).ok();
 }
