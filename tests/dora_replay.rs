@@ -196,3 +196,41 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     );
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// The lifecycle a user drives on a cell: `dora up`, `dora start --detach`, `dora list`,
+/// `dora stop`, `dora destroy` (coordinator and daemon on loopback).
+#[test]
+fn dataflow_runs_under_a_coordinator_and_stops_on_request() {
+    let dir = scratch("lifecycle");
+    let folder = repo().join("tests/recordings/scenes");
+    let camera = format!(
+        "  - id: camera\n    path: {}\n    args: node camera --frames {} --camera {} --loop\n    inputs:\n      tick: dora/timer/millis/200\n    outputs: [image, depth]\n",
+        env!("CARGO_BIN_EXE_garmentflow"),
+        folder.display(),
+        folder.join("camera.yaml").display()
+    );
+    let out = dir.join("run.mcap");
+    let df = dataflow(&dir, "scenes", &camera, &["pose.grasp_pose"], &out);
+    let _one_at_a_time = DORA.lock().unwrap_or_else(|e| e.into_inner());
+    let dora = |args: &[&str]| {
+        let o = Command::new("dora").args(args).current_dir(&dir).output().unwrap();
+        (o.status.success(), format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr)))
+    };
+    let (ok, log) = dora(&["up"]);
+    assert!(ok, "dora up: {log}");
+    let (started, log) = dora(&["start", df.to_str().unwrap(), "--name", "gf-lifecycle", "--detach"]);
+    // Let it run: a looping replay at 5 Hz gives a pose every 200 ms.
+    std::thread::sleep(std::time::Duration::from_secs(5));
+    let (_, listed) = dora(&["list"]);
+    let (stopped, stop_log) = dora(&["stop", "--name", "gf-lifecycle"]);
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    let (destroyed, destroy_log) = dora(&["destroy"]);
+    assert!(started, "dora start: {log}");
+    assert!(listed.contains("gf-lifecycle"), "dora list: {listed}");
+    assert!(stopped, "dora stop: {stop_log}");
+    assert!(destroyed, "dora destroy: {destroy_log}");
+    // The recorder finished its file on stop, with poses of a looping camera (more than one round).
+    let recorded = poses(&read_recording(&out).unwrap());
+    assert!(recorded.len() > 3, "only {} poses in 5 s", recorded.len());
+    std::fs::remove_dir_all(dir).ok();
+}
