@@ -146,17 +146,37 @@ fn size(metadata: &MetadataParameters) -> eyre::Result<(u32, u32)> {
     Ok((w as u32, h as u32))
 }
 
-/// Reads a depth frame: `mono16` UInt16 data of `width × height` values, borrowed in place from
-/// the received message (no copy).
+/// Reads a depth frame: `mono16` UInt16 data of `width × height` raw values, borrowed in place
+/// from the received message (no copy). Depth in metres as Float64 or Float32 (what some
+/// `dora-pyrealsense` versions send) is converted to raw units with the message's `depth_scale`
+/// (default 1 mm); non-finite or non-positive values become 0, "no data".
 pub fn read_depth<'a>(metadata: &MetadataParameters, data: &'a DoraArray) -> eyre::Result<DepthImage<'a>> {
     let (w, h) = size(metadata)?;
-    match string(metadata, ENCODING).as_deref() {
-        Some("mono16") | None => {}
-        Some(other) => eyre::bail!("depth encoding `{other}` is not supported (expected mono16)"),
+    let check = |n: usize| {
+        if n == w as usize * h as usize {
+            Ok(())
+        } else {
+            Err(eyre::eyre!("depth holds {n} values but metadata says {w}x{h}"))
+        }
+    };
+    if let Ok(values) = <&[u16]>::try_from(data) {
+        check(values.len())?;
+        return Ok(DepthImage::borrowed(w, h, values).expect("size checked"));
     }
-    let values: &[u16] = data.try_into().map_err(|e| eyre::eyre!("depth is not a UInt16 array: {e}"))?;
-    DepthImage::borrowed(w, h, values)
-        .ok_or_else(|| eyre::eyre!("depth holds {} values but metadata says {w}x{h}", values.len()))
+    let scale = match metadata.get(DEPTH_SCALE) {
+        Some(Parameter::Float(s)) if s.is_finite() && *s > 0.0 => *s,
+        _ => garmentflow_types::camera::DEFAULT_DEPTH_SCALE,
+    };
+    let to_raw = |m: f64| if m.is_finite() && m > 0.0 { (m / scale).round().min(u16::MAX as f64) as u16 } else { 0 };
+    let raw: Vec<u16> = if let Ok(metres) = <&[f64]>::try_from(data) {
+        metres.iter().map(|&m| to_raw(m)).collect()
+    } else if let Ok(metres) = <&[f32]>::try_from(data) {
+        metres.iter().map(|&m| to_raw(m as f64)).collect()
+    } else {
+        eyre::bail!("depth must be UInt16 (mono16) or Float64/Float32 metres, got {}", data.type_name())
+    };
+    check(raw.len())?;
+    Ok(DepthImage::new(w, h, raw).expect("size checked"))
 }
 
 /// Reads a `mono8` mask (nonzero = region), checking its size against the metadata.
@@ -174,4 +194,30 @@ pub fn mask_message(mask: &Mask, upstream: &MetadataParameters) -> (MetadataPara
     m.insert(HEIGHT.into(), Parameter::Integer(mask.height as i64));
     m.insert(ENCODING.into(), Parameter::String("mono8".into()));
     (m, Payload::U8(mask.data.iter().map(|&b| if b != 0 { 255 } else { 0 }).collect()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dora_node_api::IntoArrow;
+
+    fn meta(w: i64, h: i64) -> MetadataParameters {
+        let mut m = MetadataParameters::new();
+        m.insert(WIDTH.into(), Parameter::Integer(w));
+        m.insert(HEIGHT.into(), Parameter::Integer(h));
+        m
+    }
+
+    #[test]
+    fn depth_arrives_as_raw_units_or_metres() {
+        let raw = vec![0u16, 700, 65535, 1].into_arrow();
+        assert_eq!(&*read_depth(&meta(2, 2), &raw).unwrap().data, &[0, 700, 65535, 1]);
+        let metres = vec![0.7f64, f64::NAN, -1.0, 0.0005].into_arrow();
+        assert_eq!(&*read_depth(&meta(4, 1), &metres).unwrap().data, &[700, 0, 0, 1]);
+        let mut m = meta(2, 1);
+        m.insert(DEPTH_SCALE.into(), Parameter::Float(0.0001));
+        assert_eq!(&*read_depth(&m, &vec![0.5f32, 0.25].into_arrow()).unwrap().data, &[5000, 2500]);
+        assert!(read_depth(&meta(3, 1), &raw).unwrap_err().to_string().contains("3x1"));
+        assert!(read_depth(&meta(4, 1), &vec![1u8, 2, 3, 4].into_arrow()).is_err());
+    }
 }
