@@ -58,6 +58,22 @@ fn dataflow(dir: &Path, recording: &str, camera: &str, recorded: &[&str], output
     path
 }
 
+/// A `camera` node running `garmentflow node <args>` on a timer of `tick_ms`.
+fn camera_node(args: &str, tick_ms: u32) -> String {
+    format!(
+        "  - id: camera\n    path: {}\n    args: node {args}\n    inputs:\n      tick: dora/timer/millis/{tick_ms}\n    outputs: [image, depth]\n",
+        env!("CARGO_BIN_EXE_garmentflow")
+    )
+}
+
+/// The replay camera playing recording folder `folder` (`extra`: e.g. `--loop`).
+fn folder_camera(folder: &Path, tick_ms: u32, extra: &str) -> String {
+    camera_node(
+        &format!("camera --frames {} --camera {} {extra}", folder.display(), folder.join("camera.yaml").display()),
+        tick_ms,
+    )
+}
+
 /// One dataflow at a time: two at once on a 2-core machine make dora's data plane drop messages
 /// under congestion (dora-rs/dora#3397).
 static DORA: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -112,11 +128,8 @@ fn committed_recordings_replayed_in_place_of_the_camera_reproduce_their_poses() 
         assert_eq!(recorded.len(), frames, "{name}: poses in the committed recording");
 
         let out = dir.join("replayed.mcap");
-        let replay = format!(
-            "  - id: camera\n    path: {}\n    args: node replay --recording {} --source camera --speed 0.5\n    inputs:\n      tick: dora/timer/millis/100\n    outputs: [image, depth]\n",
-            env!("CARGO_BIN_EXE_garmentflow"),
-            recording.display()
-        );
+        let replay =
+            camera_node(&format!("replay --recording {} --source camera --speed 0.5", recording.display()), 100);
         dora_run(&dataflow(&dir, name, &replay, &["pose.grasp_pose"], &out));
         let replayed = poses(&read_recording(&out).unwrap());
         assert_eq!(replayed, recorded, "{name}: poses differ from the recording");
@@ -130,12 +143,7 @@ fn recording_a_run_captures_camera_frames_and_poses() {
         let dir = scratch(&format!("record-{name}"));
         let out = dir.join("run.mcap");
         let folder = repo().join("tests/recordings").join(name);
-        let camera = format!(
-            "  - id: camera\n    path: {}\n    args: node camera --frames {} --camera {}\n    inputs:\n      tick: dora/timer/millis/100\n    outputs: [image, depth]\n",
-            env!("CARGO_BIN_EXE_garmentflow"),
-            folder.display(),
-            folder.join("camera.yaml").display()
-        );
+        let camera = folder_camera(&folder, 100, "");
         dora_run(&dataflow(&dir, name, &camera, &["camera.image", "camera.depth", "pose.grasp_pose"], &out));
         let messages = read_recording(&out).unwrap();
         let count = |t: &str| messages.iter().filter(|m| m.topic == t).count();
@@ -159,12 +167,7 @@ fn recording_a_run_captures_camera_frames_and_poses() {
 fn record_and_replay_commands_round_trip_a_dataflow() {
     let dir = scratch("commands");
     let folder = repo().join("tests/recordings/scenes");
-    let camera = format!(
-        "  - id: camera\n    path: {}\n    args: node camera --frames {} --camera {}\n    inputs:\n      tick: dora/timer/millis/200\n    outputs: [image, depth]\n",
-        env!("CARGO_BIN_EXE_garmentflow"),
-        folder.display(),
-        folder.join("camera.yaml").display()
-    );
+    let camera = folder_camera(&folder, 200, "");
     let plain = dataflow(&dir, "scenes", &camera, &[], Path::new("unused"));
     let garmentflow = |args: &[&str]| {
         let _one_at_a_time = DORA.lock().unwrap_or_else(|e| e.into_inner());
@@ -203,12 +206,7 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
 fn dataflow_runs_under_a_coordinator_and_stops_on_request() {
     let dir = scratch("lifecycle");
     let folder = repo().join("tests/recordings/scenes");
-    let camera = format!(
-        "  - id: camera\n    path: {}\n    args: node camera --frames {} --camera {} --loop\n    inputs:\n      tick: dora/timer/millis/200\n    outputs: [image, depth]\n",
-        env!("CARGO_BIN_EXE_garmentflow"),
-        folder.display(),
-        folder.join("camera.yaml").display()
-    );
+    let camera = folder_camera(&folder, 200, "--loop");
     let out = dir.join("run.mcap");
     let df = dataflow(&dir, "scenes", &camera, &["pose.grasp_pose"], &out);
     let _one_at_a_time = DORA.lock().unwrap_or_else(|e| e.into_inner());
