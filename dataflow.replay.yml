@@ -18,6 +18,8 @@ nodes:
   - id: segmenter
     path: target/release/garmentflow
     args: node segmenter
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
     env: &cell
       GARMENTFLOW_PROFILE: config/regions/collar.yaml
       GARMENTFLOW_CAMERA: tests/recordings/scenes/camera.yaml
@@ -30,6 +32,8 @@ nodes:
   - id: clusterer
     path: target/release/garmentflow
     args: node clusterer
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
     env: *cell
     inputs:
       mask: {source: segmenter/mask, queue_size: 2}
@@ -39,6 +43,8 @@ nodes:
   - id: skeletoniser
     path: target/release/garmentflow
     args: node skeletoniser
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
     env: *cell
     inputs:
       region: {source: clusterer/region, queue_size: 2}
@@ -49,6 +55,8 @@ nodes:
   - id: surface-variation
     path: target/release/garmentflow
     args: node surface-variation
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
     env: *cell
     inputs:
       depth: {source: camera/depth, queue_size: 4}
@@ -60,6 +68,8 @@ nodes:
   - id: pose
     path: target/release/garmentflow
     args: node pose
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
     env: *cell
     inputs:
       grasp_region: {source: surface-variation/grasp_region, queue_size: 2}

@@ -232,3 +232,26 @@ fn dataflow_runs_under_a_coordinator_and_stops_on_request() {
     assert!(recorded.len() > 3, "only {} poses in 5 s", recorded.len());
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// A node that crashes is restarted by dora's `restart_policy`, and the dataflow keeps going.
+#[test]
+fn a_crashed_node_is_restarted_and_the_dataflow_keeps_going() {
+    let dir = scratch("restart");
+    let bin = env!("CARGO_BIN_EXE_garmentflow");
+    let folder = repo().join("tests/recordings/scenes");
+    let out = dir.join("run.mcap");
+    // The segmenter fails on its first start (exit 3), then runs normally.
+    let yaml = format!(
+        "nodes:\n{camera}  - id: segmenter\n    path: /bin/sh\n    args: -c \"if [ ! -e crashed-once ]; then touch crashed-once; exit 3; fi; exec {bin} node segmenter\"\n    restart_policy: on-failure\n    max_restarts: 2\n    env:\n      GARMENTFLOW_PROFILE: {profile}\n    inputs:\n      image: camera/image\n      depth: camera/depth\n    outputs: [mask]\n  - id: record\n    path: {bin}\n    args: node record --output {out}\n    inputs:\n      segmenter.mask: segmenter/mask\n",
+        camera = folder_camera(&folder, 200, "--loop"),
+        profile = repo().join("config/regions/collar.yaml").display(),
+        out = out.display(),
+    );
+    let df = dir.join("dataflow.yml");
+    std::fs::write(&df, yaml).unwrap();
+    dora_run(&df);
+    assert!(dir.join("crashed-once").exists(), "the segmenter did not run its first, failing start");
+    let masks = read_recording(&out).unwrap().iter().filter(|m| m.topic == "segmenter/mask").count();
+    assert!(masks > 3, "only {masks} masks after the restart");
+    std::fs::remove_dir_all(dir).ok();
+}
