@@ -1,0 +1,7 @@
+//! Arm kinematics for the cell (no runtime dependency): the UR5's forward kinematics and its
+//! closed-form inverse (up to eight solutions), with the choice of the solution nearest to the
+//! current joints within limits. Motion planning and the safety envelope build on this.
+
+pub mod ur;
+
+pub use ur::{Joints, UrModel};
