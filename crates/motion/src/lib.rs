@@ -2,6 +2,10 @@
 //! closed-form inverse (up to eight solutions), with the choice of the solution nearest to the
 //! current joints within limits. Motion planning and the safety envelope build on this.
 
+pub mod envelope;
+pub mod line;
 pub mod ur;
 
+pub use envelope::{Envelope, Refusal};
+pub use line::straight_line;
 pub use ur::{Joints, UrModel};

@@ -46,7 +46,7 @@ impl UrModel {
     }
 
     /// The transform of joint `i` (0-based) at angle `theta`: `Rz(θ)·Tz(d)·Tx(a)·Rx(α)`.
-    fn link(&self, i: usize, theta: f64) -> Matrix4<f64> {
+    pub(crate) fn link_transform(&self, i: usize, theta: f64) -> Matrix4<f64> {
         const ALPHA: [f64; 6] = [FRAC_PI_2, 0.0, 0.0, FRAC_PI_2, -FRAC_PI_2, 0.0];
         let (ct, st) = (theta.cos(), theta.sin());
         let (ca, sa) = (ALPHA[i].cos(), ALPHA[i].sin());
@@ -63,7 +63,7 @@ impl UrModel {
 
     /// The flange pose in the base frame.
     pub fn forward(&self, q: &Joints) -> Isometry3<f64> {
-        let m = (0..6).fold(Matrix4::identity(), |m, i| m * self.link(i, q[i]));
+        let m = (0..6).fold(Matrix4::identity(), |m, i| m * self.link_transform(i, q[i]));
         to_isometry(&m)
     }
 
@@ -96,7 +96,9 @@ impl UrModel {
                     ((-o[0] * s1 + o[1] * c1) / s5).atan2((n[0] * s1 - n[1] * c1) / s5)
                 };
                 // The elbow plane: frame 1 to frame 4 without the wrist.
-                let t14 = inverse_h(&self.link(0, q1)) * t * inverse_h(&(self.link(4, q5) * self.link(5, q6)));
+                let t14 = inverse_h(&self.link_transform(0, q1))
+                    * t
+                    * inverse_h(&(self.link_transform(4, q5) * self.link_transform(5, q6)));
                 let p13 = t14 * Vector4::new(0.0, -self.d4, 0.0, 1.0);
                 let (x, y) = (p13[0], p13[1]);
                 let dist2 = x * x + y * y;
@@ -107,7 +109,7 @@ impl UrModel {
                 let base3 = c3.clamp(-1.0, 1.0).acos();
                 for q3 in [base3, -base3] {
                     let q2 = -y.atan2(-x) + (self.a3 * q3.sin() / dist2.sqrt()).clamp(-1.0, 1.0).asin();
-                    let t34 = inverse_h(&(self.link(1, q2) * self.link(2, q3))) * t14;
+                    let t34 = inverse_h(&(self.link_transform(1, q2) * self.link_transform(2, q3))) * t14;
                     let q4 = t34[(1, 0)].atan2(t34[(0, 0)]);
                     out.push([q1, q2, q3, q4, q5, q6].map(wrap));
                 }
@@ -161,7 +163,7 @@ fn inverse_h(m: &Matrix4<f64>) -> Matrix4<f64> {
     inv
 }
 
-fn to_isometry(m: &Matrix4<f64>) -> Isometry3<f64> {
+pub(crate) fn to_isometry(m: &Matrix4<f64>) -> Isometry3<f64> {
     let r = Rotation3::from_matrix(&m.fixed_view::<3, 3>(0, 0).into_owned());
     Isometry3::from_parts(Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]), UnitQuaternion::from_rotation_matrix(&r))
 }
