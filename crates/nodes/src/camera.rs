@@ -55,16 +55,6 @@ impl ReplayCamera {
         Ok(Self { camera, frames, looping, period_ns, played: 0 })
     }
 
-    /// Number of frames in the recording.
-    pub fn len(&self) -> usize {
-        self.frames.len()
-    }
-
-    /// Whether the recording is empty (never, once opened).
-    pub fn is_empty(&self) -> bool {
-        self.frames.is_empty()
-    }
-
     fn emit(&self, frame: &Frame, out: &mut Outbox) -> Result<(), InputError> {
         let depth = read_depth_png(&frame.depth)?;
         if (depth.width, depth.height) != (self.camera.width, self.camera.height) {

@@ -137,7 +137,7 @@ pub fn no_grasp_metadata(metadata: &MetadataParameters, reason: &str) -> Metadat
 }
 
 /// The image size declared in the metadata.
-fn size(metadata: &MetadataParameters) -> eyre::Result<(u32, u32)> {
+pub fn size(metadata: &MetadataParameters) -> eyre::Result<(u32, u32)> {
     let w = integer(metadata, WIDTH).ok_or_else(|| eyre::eyre!("metadata has no integer `{WIDTH}`"))?;
     let h = integer(metadata, HEIGHT).ok_or_else(|| eyre::eyre!("metadata has no integer `{HEIGHT}`"))?;
     if w <= 0 || h <= 0 || w > u32::MAX as i64 || h > u32::MAX as i64 {

@@ -35,13 +35,74 @@ pub struct Recorded {
     pub payload: Payload,
 }
 
-/// Encodes a payload as `(dtype, little-endian bytes)`.
-fn encode_payload(p: &Payload) -> (&'static str, Vec<u8>) {
-    match p {
-        Payload::U8(v) => ("UInt8", v.clone()),
-        Payload::U16(v) => ("UInt16", v.iter().flat_map(|x| x.to_le_bytes()).collect()),
-        Payload::U32(v) => ("UInt32", v.iter().flat_map(|x| x.to_le_bytes()).collect()),
-        Payload::F64(v) => ("Float64", v.iter().flat_map(|x| x.to_le_bytes()).collect()),
+/// Borrowed values of one message, as received or as a payload: recording encodes them without
+/// an intermediate copy.
+#[derive(Debug, Clone, Copy)]
+pub enum Values<'a> {
+    /// UInt8.
+    U8(&'a [u8]),
+    /// UInt16.
+    U16(&'a [u16]),
+    /// UInt32.
+    U32(&'a [u32]),
+    /// Float64.
+    F64(&'a [f64]),
+}
+
+impl<'a> Values<'a> {
+    /// The values of a payload.
+    pub fn of_payload(p: &'a Payload) -> Self {
+        match p {
+            Payload::U8(v) => Values::U8(v),
+            Payload::U16(v) => Values::U16(v),
+            Payload::U32(v) => Values::U32(v),
+            Payload::F64(v) => Values::F64(v),
+        }
+    }
+
+    /// The values of a received array (the types garmentflow sends), borrowed in place.
+    pub fn of_array(data: &'a DoraArray) -> eyre::Result<Self> {
+        if let Ok(v) = <&[u8]>::try_from(data) {
+            return Ok(Values::U8(v));
+        }
+        if let Ok(v) = <&[u16]>::try_from(data) {
+            return Ok(Values::U16(v));
+        }
+        if let Ok(v) = <&[u32]>::try_from(data) {
+            return Ok(Values::U32(v));
+        }
+        if let Ok(v) = <&[f64]>::try_from(data) {
+            return Ok(Values::F64(v));
+        }
+        eyre::bail!("cannot record an array of type {}", data.type_name())
+    }
+
+    fn dtype(&self) -> &'static str {
+        match self {
+            Values::U8(_) => "UInt8",
+            Values::U16(_) => "UInt16",
+            Values::U32(_) => "UInt32",
+            Values::F64(_) => "Float64",
+        }
+    }
+
+    fn byte_len(&self) -> usize {
+        match self {
+            Values::U8(v) => v.len(),
+            Values::U16(v) => 2 * v.len(),
+            Values::U32(v) => 4 * v.len(),
+            Values::F64(v) => 8 * v.len(),
+        }
+    }
+
+    /// Appends the values little-endian.
+    fn append_le(&self, out: &mut Vec<u8>) {
+        match self {
+            Values::U8(v) => out.extend_from_slice(v),
+            Values::U16(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::U32(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::F64(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+        }
     }
 }
 
@@ -62,23 +123,6 @@ fn decode_payload(dtype: &str, bytes: &[u8]) -> eyre::Result<Payload> {
         "UInt32" => Payload::U32(bytes.chunks_exact(4).map(|b| u32::from_le_bytes(b.try_into().unwrap())).collect()),
         _ => Payload::F64(bytes.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect()),
     })
-}
-
-/// The payload of a received array (the types garmentflow sends).
-pub fn payload_of(data: &DoraArray) -> eyre::Result<Payload> {
-    if let Ok(v) = <&[u8]>::try_from(data) {
-        return Ok(Payload::U8(v.to_vec()));
-    }
-    if let Ok(v) = <&[u16]>::try_from(data) {
-        return Ok(Payload::U16(v.to_vec()));
-    }
-    if let Ok(v) = <&[u32]>::try_from(data) {
-        return Ok(Payload::U32(v.to_vec()));
-    }
-    if let Ok(v) = <&[f64]>::try_from(data) {
-        return Ok(Payload::F64(v.to_vec()));
-    }
-    eyre::bail!("cannot record an array of type {}", data.type_name())
 }
 
 /// The `record` node: writes every input message to an MCAP file.
@@ -115,10 +159,10 @@ impl Recorder {
         topic: &str,
         log_time: u64,
         metadata: &MetadataParameters,
-        payload: &Payload,
+        values: Values<'_>,
     ) -> eyre::Result<()> {
         let writer = self.writer.as_mut().ok_or_else(|| eyre::eyre!("recording already finished"))?;
-        let (dtype, values) = encode_payload(payload);
+        let dtype = values.dtype();
         let channel = match self.channels.get(topic) {
             Some(&c) => c,
             None => {
@@ -129,10 +173,10 @@ impl Recorder {
             }
         };
         let json = dora_node_api::serde_json::to_vec(metadata)?;
-        let mut data = Vec::with_capacity(4 + json.len() + values.len());
+        let mut data = Vec::with_capacity(4 + json.len() + values.byte_len());
         data.extend((json.len() as u32).to_le_bytes());
         data.extend(json);
-        data.extend(values);
+        values.append_le(&mut data);
         self.sequence += 1;
         let header = MessageHeader { channel_id: channel, sequence: self.sequence, log_time, publish_time: log_time };
         writer.write_to_known_channel(&header, &data)?;
@@ -165,7 +209,7 @@ impl Stage for Recorder {
         _out: &mut Outbox,
     ) -> eyre::Result<()> {
         let topic = id.replacen('.', "/", 1);
-        self.write(&topic, now_ns(), meta, &payload_of(data)?)
+        self.write(&topic, now_ns(), meta, Values::of_array(data)?)
     }
 }
 
@@ -277,8 +321,8 @@ mod tests {
         let pose = Payload::F64(vec![0.1, -0.2, 0.3, 0.0, 0.0, 0.0, 1.0]);
         {
             let mut r = Recorder::create(&path, None).unwrap();
-            r.write("camera/depth", 10, &meta, &depth).unwrap();
-            r.write("pose/grasp_pose", 5, &meta, &pose).unwrap();
+            r.write("camera/depth", 10, &meta, Values::of_payload(&depth)).unwrap();
+            r.write("pose/grasp_pose", 5, &meta, Values::of_payload(&pose)).unwrap();
         }
         let back = read_recording(&path).unwrap();
         assert_eq!(back.len(), 2);

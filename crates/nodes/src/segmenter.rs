@@ -7,7 +7,7 @@
 use std::path::PathBuf;
 
 use dora_node_api::{DoraArray, MetadataParameters};
-use garmentflow_segmenter::{hsv_mask, read_mask_png, HsvRange};
+use garmentflow_segmenter::{hsv_mask, HsvRange, MaskFile, Segmenter};
 
 use crate::message::{self, frame_id, mask_message, string, Outbox, ENCODING};
 use crate::Stage;
@@ -30,18 +30,9 @@ impl Stage for MaskFiles {
             return Ok(()); // the dataflow may wire the RGB image too, for the hsv variant
         }
         let depth = message::read_depth(meta, data)?;
+        // The operator's mask-file source reads the PNG and checks it against the frame's size.
         let path = self.dir.join(format!("{}.png", frame_id(meta)?));
-        let mask = read_mask_png(&path).map_err(|e| eyre::eyre!("{e}"))?;
-        if (mask.width, mask.height) != (depth.width, depth.height) {
-            eyre::bail!(
-                "{}: mask is {}x{} but the depth frame is {}x{}",
-                path.display(),
-                mask.width,
-                mask.height,
-                depth.width,
-                depth.height
-            );
-        }
+        let mask = MaskFile::new(path).segment(&depth).map_err(|e| eyre::eyre!("{e}"))?;
         let (m, payload) = mask_message(&mask, meta);
         out.send("mask", m, payload);
         Ok(())
@@ -70,9 +61,8 @@ impl Stage for HsvTag {
             other => eyre::bail!("the hsv segmenter needs rgb8 images, got {other:?}"),
         }
         let rgb: &[u8] = data.try_into().map_err(|e| eyre::eyre!("image is not UInt8: {e}"))?;
-        let (w, h) = (message::integer(meta, message::WIDTH), message::integer(meta, message::HEIGHT));
-        let (Some(w), Some(h)) = (w, h) else { eyre::bail!("image metadata lacks width/height") };
-        let mask = hsv_mask(rgb, w as u32, h as u32, &self.range)
+        let (w, h) = message::size(meta)?;
+        let mask = hsv_mask(rgb, w, h, &self.range)
             .ok_or_else(|| eyre::eyre!("image holds {} bytes, not 3 x {w} x {h}", rgb.len()))?;
         let (m, payload) = mask_message(&mask, meta);
         out.send("mask", m, payload);

@@ -78,10 +78,7 @@ impl<'a> CloudIndex<'a> {
     fn nearest_in_tree(&self, query: &Point3, k: usize, size: usize, to_global: impl Fn(u32) -> u32) -> Vec<u32> {
         let tree = match &self.tree {
             Some(tree) if k < size => tree,
-            _ => {
-                let all: Vec<u32> = (0..size as u32).map(&to_global).collect();
-                return self.ranked(all, query, k);
-            }
+            _ => return rank(self.points, (0..size as u32).map(&to_global), query, k),
         };
         let q = [query.x, query.y, query.z];
         // One extra neighbour tells whether the k-th distance is shared with points left out.
@@ -93,7 +90,7 @@ impl<'a> CloudIndex<'a> {
                 (distance_squared(query, &self.points[g as usize]), g)
             })
             .collect();
-        ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        ranked.sort_unstable_by(by_distance_then_index);
         let kth = ranked[k - 1].0;
         let next = ranked.get(k).map_or(f64::INFINITY, |r| r.0);
         if next > kth * (1.0 + 1e-9) + 1e-300 {
@@ -102,34 +99,33 @@ impl<'a> CloudIndex<'a> {
         // A tie (or near tie) at the boundary: take every point up to the k-th distance and rank exactly.
         let reach = kth * (1.0 + 1e-6) + 1e-300;
         let within = tree.query(&q).within::<SquaredEuclidean<f64>>(reach).execute();
-        self.ranked(within.iter().map(|r| to_global(r.item)).collect(), query, k)
+        rank(self.points, within.iter().map(|r| to_global(r.item)), query, k)
     }
+}
 
-    fn ranked(&self, candidates: Vec<u32>, query: &Point3, k: usize) -> Vec<u32> {
-        let mut ranked: Vec<(f64, u32)> =
-            candidates.into_iter().map(|i| (distance_squared(query, &self.points[i as usize]), i)).collect();
-        ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        ranked.truncate(k);
-        ranked.into_iter().map(|r| r.1).collect()
+/// The order of every neighbour list: distance², then index.
+fn by_distance_then_index(a: &(f64, u32), b: &(f64, u32)) -> std::cmp::Ordering {
+    a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
+}
+
+/// The `k` of `candidates` (cloud indices) nearest to `query`, ordered by `(distance², index)`.
+fn rank(points: &[Point3], candidates: impl Iterator<Item = u32>, query: &Point3, k: usize) -> Vec<u32> {
+    let mut all: Vec<(f64, u32)> = candidates.map(|i| (distance_squared(query, &points[i as usize]), i)).collect();
+    if k == 0 {
+        return Vec::new();
     }
+    if k < all.len() {
+        all.select_nth_unstable_by(k - 1, by_distance_then_index);
+        all.truncate(k);
+    }
+    all.sort_unstable_by(by_distance_then_index);
+    all.into_iter().map(|r| r.1).collect()
 }
 
 /// The `min(k, len)` points nearest to `query` by a full scan, ordered by `(distance², index)`:
 /// linear time, for one-off queries where building a tree would cost more.
 pub fn nearest_by_scan(points: &[Point3], query: &Point3, k: usize) -> Vec<u32> {
-    let k = k.min(points.len());
-    if k == 0 {
-        return Vec::new();
-    }
-    let mut all: Vec<(f64, u32)> =
-        points.iter().enumerate().map(|(i, p)| (distance_squared(query, p), i as u32)).collect();
-    let order = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
-    if k < all.len() {
-        all.select_nth_unstable_by(k - 1, order);
-        all.truncate(k);
-    }
-    all.sort_unstable_by(order);
-    all.into_iter().map(|r| r.1).collect()
+    rank(points, 0..points.len() as u32, query, k.min(points.len()))
 }
 
 fn build_tree<'p>(points: impl Iterator<Item = &'p Point3>) -> Option<ImmutableKdTree<f64, 3>> {
