@@ -1,0 +1,463 @@
+//! A loaded tree: the node arena, ticking and halting with BT.CPP 4.x semantics.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use crate::blackboard::Blackboard;
+use crate::builtin::Control;
+use crate::ports::{Binding, PortValue};
+use crate::registry::{Ctx, Leaf};
+
+/// What a tick returns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// Done, and it worked.
+    Success,
+    /// Done, and it did not.
+    Failure,
+    /// Not done: tick again.
+    Running,
+}
+
+/// The last failure a node reported, for status messages.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    /// Instance name of the node.
+    pub node: String,
+    /// Why.
+    pub reason: String,
+    /// Tick time.
+    pub at: Duration,
+}
+
+/// Progress of one `RetryUntilSuccessful`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Attempt {
+    /// Instance name.
+    pub node: String,
+    /// The attempt under way, 1-based.
+    pub attempt: u64,
+}
+
+/// Where the tree is, after a tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    /// Running leaves, in tree order (the "active node").
+    pub running: Vec<String>,
+    /// Every retry decorator that is running, with its attempt.
+    pub attempts: Vec<Attempt>,
+    /// The last failure reported since the tree was loaded.
+    pub last_failure: Option<Failure>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum NodeStatus {
+    Idle,
+    Running,
+    Success,
+    Failure,
+}
+
+impl From<Status> for NodeStatus {
+    fn from(s: Status) -> Self {
+        match s {
+            Status::Success => NodeStatus::Success,
+            Status::Failure => NodeStatus::Failure,
+            Status::Running => NodeStatus::Running,
+        }
+    }
+}
+
+/// Per-node state of a built-in control.
+#[derive(Default)]
+pub(crate) struct Progress {
+    /// Next child (sequences, fallbacks).
+    index: usize,
+    /// Attempts or cycles done (retry, repeat); successes (parallel).
+    count: u64,
+    /// Failures (parallel).
+    failures: u64,
+    /// Children finished (parallel).
+    done: Vec<bool>,
+    /// When the timeout started.
+    started: Option<Duration>,
+}
+
+pub(crate) enum Behaviour<W> {
+    Control(Control, Progress),
+    SubTree,
+    Leaf(Box<dyn Leaf<W>>),
+}
+
+pub(crate) struct Slot<W> {
+    pub id: String,
+    pub name: String,
+    pub children: Vec<usize>,
+    pub status: NodeStatus,
+    pub ports: HashMap<&'static str, Binding>,
+    pub scope: usize,
+    pub behaviour: Behaviour<W>,
+}
+
+/// A tree ready to tick against a world `W`.
+pub struct Tree<W> {
+    pub(crate) slots: Vec<Slot<W>>,
+    pub(crate) board: Blackboard,
+    pub(crate) root: usize,
+    pub(crate) failure: Option<Failure>,
+    pub(crate) file: PathBuf,
+}
+
+impl<W> Tree<W> {
+    /// The file the tree came from.
+    pub fn file(&self) -> &std::path::Path {
+        &self.file
+    }
+
+    /// The main tree's blackboard (set inputs such as configured poses before ticking).
+    pub fn blackboard(&mut self) -> &mut Blackboard {
+        &mut self.board
+    }
+
+    /// Ticks the root once at time `now`.
+    pub fn tick(&mut self, world: &mut W, now: Duration) -> Status {
+        self.tick_node(self.root, world, now)
+    }
+
+    /// Halts every running node (the tree can be ticked again afterwards, from the start).
+    pub fn halt(&mut self, world: &mut W, now: Duration) {
+        self.halt_node(self.root, world, now);
+    }
+
+    /// True while the root is running.
+    pub fn is_running(&self) -> bool {
+        self.slots[self.root].status == NodeStatus::Running
+    }
+
+    /// The running leaves, retry attempts and last failure.
+    pub fn snapshot(&self) -> Snapshot {
+        let mut running = Vec::new();
+        let mut attempts = Vec::new();
+        self.walk(self.root, &mut |s| {
+            if s.status != NodeStatus::Running {
+                return false;
+            }
+            match &s.behaviour {
+                Behaviour::Leaf(_) => running.push(s.name.clone()),
+                Behaviour::Control(Control::Retry, p) => {
+                    attempts.push(Attempt { node: s.name.clone(), attempt: p.count + 1 })
+                }
+                _ => {}
+            }
+            true
+        });
+        Snapshot { running, attempts, last_failure: self.failure.clone() }
+    }
+
+    /// Visits nodes depth-first; `visit` returns whether to descend.
+    fn walk(&self, i: usize, visit: &mut impl FnMut(&Slot<W>) -> bool) {
+        if visit(&self.slots[i]) {
+            for &c in &self.slots[i].children {
+                self.walk(c, visit);
+            }
+        }
+    }
+
+    /// The IDs of every node instance, in tree order (for tests and tools).
+    pub fn node_ids(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        self.walk(self.root, &mut |s| {
+            out.push(s.id.clone());
+            true
+        });
+        out
+    }
+
+    fn record_failure(&mut self, i: usize, reason: String, now: Duration) -> Status {
+        self.failure = Some(Failure { node: self.slots[i].name.clone(), reason, at: now });
+        Status::Failure
+    }
+
+    /// Reads a control's own input port (literal or `{key}`).
+    fn control_input<T: PortValue>(&self, i: usize, port: &str) -> Result<T, String> {
+        let slot = &self.slots[i];
+        match slot.ports.get(port) {
+            Some(Binding::Literal(v)) => {
+                v.downcast_ref::<T>().cloned().ok_or_else(|| format!("port `{port}`: bad type"))
+            }
+            Some(Binding::Key(key)) => match self.board.get_in::<T>(slot.scope, key) {
+                Ok(Some(v)) => Ok(v),
+                Ok(None) => Err(format!("port `{port}`: blackboard entry `{key}` is not set")),
+                Err(e) => Err(format!("port `{port}`: {e}")),
+            },
+            None => Err(format!("port `{port}` is missing")),
+        }
+    }
+
+    pub(crate) fn tick_node(&mut self, i: usize, world: &mut W, now: Duration) -> Status {
+        let status = match &self.slots[i].behaviour {
+            Behaviour::Leaf(_) => self.tick_leaf(i, world, now),
+            Behaviour::SubTree => {
+                let child = self.slots[i].children[0];
+                let s = self.tick_node(child, world, now);
+                if s != Status::Running {
+                    self.halt_node(child, world, now);
+                }
+                s
+            }
+            Behaviour::Control(kind, _) => {
+                let kind = *kind;
+                self.tick_control(kind, i, world, now)
+            }
+        };
+        self.slots[i].status = status.into();
+        status
+    }
+
+    fn tick_leaf(&mut self, i: usize, world: &mut W, now: Duration) -> Status {
+        let Tree { slots, board, failure, .. } = self;
+        let slot = &mut slots[i];
+        let starting = slot.status != NodeStatus::Running;
+        let Behaviour::Leaf(leaf) = &mut slot.behaviour else { unreachable!("tick_leaf on a non-leaf") };
+        let mut ctx =
+            Ctx { world, now, starting, name: &slot.name, ports: &slot.ports, board, scope: slot.scope, failure };
+        leaf.tick(&mut ctx)
+    }
+
+    fn progress(&mut self, i: usize) -> &mut Progress {
+        match &mut self.slots[i].behaviour {
+            Behaviour::Control(_, p) => p,
+            _ => unreachable!("progress of a non-control"),
+        }
+    }
+
+    /// Halts (resets) every child of `i`.
+    fn reset_children(&mut self, i: usize, world: &mut W, now: Duration) {
+        for k in 0..self.slots[i].children.len() {
+            let c = self.slots[i].children[k];
+            self.halt_node(c, world, now);
+        }
+    }
+
+    /// Halts all children of `i` but child number `keep`.
+    fn halt_others(&mut self, i: usize, keep: usize, world: &mut W, now: Duration) {
+        for k in 0..self.slots[i].children.len() {
+            if k != keep {
+                let c = self.slots[i].children[k];
+                self.halt_node(c, world, now);
+            }
+        }
+    }
+
+    pub(crate) fn halt_node(&mut self, i: usize, world: &mut W, now: Duration) {
+        if self.slots[i].status == NodeStatus::Idle {
+            return;
+        }
+        let was_running = self.slots[i].status == NodeStatus::Running;
+        match &self.slots[i].behaviour {
+            Behaviour::Leaf(_) if was_running => {
+                let Tree { slots, board, failure, .. } = self;
+                let slot = &mut slots[i];
+                let Behaviour::Leaf(leaf) = &mut slot.behaviour else { unreachable!() };
+                let mut ctx = Ctx {
+                    world,
+                    now,
+                    starting: false,
+                    name: &slot.name,
+                    ports: &slot.ports,
+                    board,
+                    scope: slot.scope,
+                    failure,
+                };
+                leaf.halt(&mut ctx);
+            }
+            Behaviour::Leaf(_) => {}
+            Behaviour::SubTree => self.reset_children(i, world, now),
+            Behaviour::Control(..) => {
+                self.reset_children(i, world, now);
+                *self.progress(i) = Progress::default();
+            }
+        }
+        self.slots[i].status = NodeStatus::Idle;
+    }
+
+    fn child(&self, i: usize, k: usize) -> usize {
+        self.slots[i].children[k]
+    }
+
+    fn tick_control(&mut self, kind: Control, i: usize, world: &mut W, now: Duration) -> Status {
+        match kind {
+            Control::Sequence => self.sequence(i, world, now, Status::Success),
+            Control::Fallback => self.sequence(i, world, now, Status::Failure),
+            Control::ReactiveSequence => self.reactive(i, world, now, Status::Success),
+            Control::ReactiveFallback => self.reactive(i, world, now, Status::Failure),
+            Control::Parallel => self.parallel(i, world, now),
+            Control::Retry => self.repeat(i, world, now, "num_attempts", Status::Failure),
+            Control::Repeat => self.repeat(i, world, now, "num_cycles", Status::Success),
+            Control::Timeout => self.timeout(i, world, now),
+            Control::Inverter | Control::ForceSuccess | Control::ForceFailure => {
+                let c = self.child(i, 0);
+                let s = self.tick_node(c, world, now);
+                if s == Status::Running {
+                    return s;
+                }
+                self.halt_node(c, world, now);
+                match (kind, s) {
+                    (Control::Inverter, Status::Success) => Status::Failure,
+                    (Control::Inverter, _) | (Control::ForceSuccess, _) => Status::Success,
+                    _ => Status::Failure,
+                }
+            }
+        }
+    }
+
+    /// Sequence (`go_on` = Success) and Fallback (`go_on` = Failure): children in order, resuming
+    /// at the running one; the first child that does not return `go_on` ends the node.
+    fn sequence(&mut self, i: usize, world: &mut W, now: Duration, go_on: Status) -> Status {
+        let n = self.slots[i].children.len();
+        let mut index = self.progress(i).index;
+        while index < n {
+            let c = self.child(i, index);
+            match self.tick_node(c, world, now) {
+                Status::Running => {
+                    self.progress(i).index = index;
+                    return Status::Running;
+                }
+                s if s == go_on => index += 1,
+                s => {
+                    self.reset_children(i, world, now);
+                    self.progress(i).index = 0;
+                    return s;
+                }
+            }
+        }
+        self.reset_children(i, world, now);
+        self.progress(i).index = 0;
+        go_on
+    }
+
+    /// ReactiveSequence / ReactiveFallback: every tick starts from the first child; a running child
+    /// halts all the others.
+    fn reactive(&mut self, i: usize, world: &mut W, now: Duration, go_on: Status) -> Status {
+        let n = self.slots[i].children.len();
+        for k in 0..n {
+            let c = self.child(i, k);
+            match self.tick_node(c, world, now) {
+                Status::Running => {
+                    self.halt_others(i, k, world, now);
+                    return Status::Running;
+                }
+                s if s == go_on => {}
+                s => {
+                    self.reset_children(i, world, now);
+                    return s;
+                }
+            }
+        }
+        self.reset_children(i, world, now);
+        go_on
+    }
+
+    fn parallel(&mut self, i: usize, world: &mut W, now: Duration) -> Status {
+        let n = self.slots[i].children.len() as i64;
+        let threshold = |t: i64| if t < 0 { (n + t + 1).max(0) } else { t };
+        let (success_need, failure_need) =
+            match (self.control_input::<i64>(i, "success_count"), self.control_input::<i64>(i, "failure_count")) {
+                (Ok(s), Ok(f)) => (threshold(s), threshold(f)),
+                (Err(e), _) | (_, Err(e)) => return self.record_failure(i, e, now),
+            };
+        if success_need > n || failure_need > n {
+            let reason = format!("thresholds {success_need}/{failure_need} exceed its {n} children");
+            return self.record_failure(i, reason, now);
+        }
+        if self.progress(i).done.len() != n as usize {
+            self.progress(i).done = vec![false; n as usize];
+        }
+        for k in 0..n as usize {
+            if !self.progress(i).done[k] {
+                let c = self.child(i, k);
+                match self.tick_node(c, world, now) {
+                    Status::Success => {
+                        let p = self.progress(i);
+                        p.done[k] = true;
+                        p.count += 1;
+                    }
+                    Status::Failure => {
+                        let p = self.progress(i);
+                        p.done[k] = true;
+                        p.failures += 1;
+                    }
+                    Status::Running => {}
+                }
+            }
+            let (successes, failures) = (self.progress(i).count as i64, self.progress(i).failures as i64);
+            let verdict = if successes >= success_need {
+                Some(Status::Success)
+            } else if n - failures < success_need || failures == failure_need {
+                Some(Status::Failure)
+            } else {
+                None
+            };
+            if let Some(s) = verdict {
+                self.reset_children(i, world, now);
+                *self.progress(i) = Progress::default();
+                return s;
+            }
+        }
+        Status::Running
+    }
+
+    /// RetryUntilSuccessful (`stop_on` = Success: retry after failures) and Repeat (`stop_on` =
+    /// Failure: repeat after successes). Both loop within one tick, as BT.CPP does; with `-1`
+    /// (forever) they yield after each synchronous round so that a tick always returns.
+    fn repeat(&mut self, i: usize, world: &mut W, now: Duration, port: &str, until: Status) -> Status {
+        let max = match self.control_input::<i64>(i, port) {
+            Ok(m) => m,
+            Err(e) => return self.record_failure(i, e, now),
+        };
+        let c = self.child(i, 0);
+        // `until` is the exhausted result: Failure for retry, Success for repeat.
+        let stop_on = if until == Status::Failure { Status::Success } else { Status::Failure };
+        while max == -1 || (self.progress(i).count as i64) < max {
+            let was_running = self.slots[c].status == NodeStatus::Running;
+            match self.tick_node(c, world, now) {
+                Status::Running => return Status::Running,
+                s if s == stop_on => {
+                    self.progress(i).count = 0;
+                    self.halt_node(c, world, now);
+                    return s;
+                }
+                _ => {
+                    self.progress(i).count += 1;
+                    self.halt_node(c, world, now);
+                    if max == -1 && !was_running {
+                        return Status::Running;
+                    }
+                }
+            }
+        }
+        self.progress(i).count = 0;
+        until
+    }
+
+    fn timeout(&mut self, i: usize, world: &mut W, now: Duration) -> Status {
+        let msec = match self.control_input::<u64>(i, "msec") {
+            Ok(m) => m,
+            Err(e) => return self.record_failure(i, e, now),
+        };
+        let started = *self.progress(i).started.get_or_insert(now);
+        let c = self.child(i, 0);
+        if now.saturating_sub(started) >= Duration::from_millis(msec) {
+            self.halt_node(c, world, now);
+            self.progress(i).started = None;
+            return self.record_failure(i, format!("timed out after {msec} ms"), now);
+        }
+        let s = self.tick_node(c, world, now);
+        if s != Status::Running {
+            self.halt_node(c, world, now);
+            self.progress(i).started = None;
+        }
+        s
+    }
+}
