@@ -4,8 +4,10 @@
 
 pub mod envelope;
 pub mod line;
+pub mod path;
 pub mod ur;
 
 pub use envelope::{Envelope, Refusal};
 pub use line::straight_line;
+pub use path::{joint_interpolation, path_duration};
 pub use ur::{Joints, UrModel};
