@@ -26,6 +26,8 @@ enum Command {
     Record(commands::recording::RecordArgs),
     /// Run a dataflow with one node replaced by its recorded outputs.
     Replay(commands::recording::ReplayArgs),
+    /// Check behaviour-tree files and print the node palette for Groot2.
+    Tree(commands::tree::TreeArgs),
 }
 
 fn main() -> ExitCode {
@@ -42,5 +44,6 @@ fn main() -> ExitCode {
         Command::Node(args) => commands::node::run(&args),
         Command::Record(args) => commands::recording::record(&args),
         Command::Replay(args) => commands::recording::replay(&args),
+        Command::Tree(args) => commands::tree::run(&args),
     }
 }

@@ -53,6 +53,7 @@ impl Envelope {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::FRAC_PI_2;
     use std::path::Path;
 
     fn envelope() -> Envelope {
@@ -60,11 +61,11 @@ mod tests {
     }
 
     // config/executive.yaml's home: tool down, beside the table.
-    const HOME: Joints = [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0];
+    const HOME: Joints = [2.0, -1.3, 1.4, -1.67, -FRAC_PI_2, 0.0];
 
     #[test]
     fn interpolation_bounds_the_joint_step_and_keeps_the_ends() {
-        let to = [2.5, -1.2, 1.3, -1.67, -1.5708, 0.3];
+        let to = [2.5, -1.2, 1.3, -1.67, -FRAC_PI_2, 0.3];
         let path = joint_interpolation(&HOME, &to, 0.05);
         assert_eq!(path[0], HOME);
         assert_eq!(*path.last().unwrap(), to);
@@ -75,7 +76,7 @@ mod tests {
     #[test]
     fn the_shortest_duration_passes_the_check_and_anything_faster_is_refused() {
         let (model, env) = (UrModel::UR5, envelope());
-        let to = [2.5, -1.2, 1.3, -1.67, -1.5708, 0.3];
+        let to = [2.5, -1.2, 1.3, -1.67, -FRAC_PI_2, 0.3];
         let path = joint_interpolation(&HOME, &to, 0.05);
         let d = path_duration(&model, &env, &path, env.max_joint_speed, env.max_linear_speed);
         assert!(d > 0.0);

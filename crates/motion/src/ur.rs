@@ -118,16 +118,21 @@ impl UrModel {
         out
     }
 
-    /// The solution for `pose` nearest to `current` (in the largest joint step) among those whose
-    /// every joint, taken as the equivalent angle nearest to the current one, lies within
-    /// `limits`; `None` when the pose is unreachable within the limits.
+    /// The solution for `pose` nearest to `current` (see [`UrModel::ranked`]); `None` when the
+    /// pose is unreachable within the limits.
     pub fn nearest(&self, pose: &Isometry3<f64>, current: &Joints, limits: &[(f64, f64); 6]) -> Option<Joints> {
-        self.inverse(pose, current[5])
+        self.ranked(pose, current, limits).into_iter().next()
+    }
+
+    /// Every solution for `pose` whose joints, each taken as the 2π-equivalent nearest to the
+    /// current angle, lie within `limits`, nearest first by [`joint_cost`].
+    pub fn ranked(&self, pose: &Isometry3<f64>, current: &Joints, limits: &[(f64, f64); 6]) -> Vec<Joints> {
+        let mut out: Vec<Joints> = self
+            .inverse(pose, current[5])
             .into_iter()
             .filter_map(|q| {
                 let mut near = [0.0; 6];
                 for i in 0..6 {
-                    // The 2π-equivalent of q[i] closest to the current angle.
                     near[i] = current[i] + wrap(q[i] - current[i]);
                     if !(limits[i].0..=limits[i].1).contains(&near[i]) {
                         return None;
@@ -135,8 +140,17 @@ impl UrModel {
                 }
                 Some(near)
             })
-            .min_by(|a, b| max_step(a, current).total_cmp(&max_step(b, current)))
+            .collect();
+        out.sort_by(|a, b| joint_cost(a, current).total_cmp(&joint_cost(b, current)));
+        out
     }
+}
+
+/// How far apart two configurations are: squared joint differences, the base, shoulder and
+/// elbow weighted 4× because they swing the whole arm.
+pub fn joint_cost(a: &Joints, b: &Joints) -> f64 {
+    const WEIGHT: [f64; 6] = [4.0, 4.0, 4.0, 1.0, 1.0, 1.0];
+    (0..6).map(|i| WEIGHT[i] * (a[i] - b[i]).powi(2)).sum()
 }
 
 /// The largest absolute joint difference.

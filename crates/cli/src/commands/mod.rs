@@ -3,3 +3,4 @@
 pub mod grasp;
 pub mod node;
 pub mod recording;
+pub mod tree;

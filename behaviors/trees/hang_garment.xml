@@ -1,0 +1,126 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!-- Grasp a garment by its structural region and hang it on the peg (Chen et al., Sec. III-C).
+     Every {key} not written by a node comes from config/executive.yaml. Opens in Groot2. -->
+<root BTCPP_format="4" main_tree_to_execute="HangGarment">
+  <BehaviorTree ID="HangGarment">
+    <Sequence>
+      <MoveToJoints name="StartAtHome" joints="{home}" speed="{joint_speed}"/>
+      <OpenGripper name="OpenToStart"/>
+      <Fallback name="GraspOrGiveUp">
+        <RetryUntilSuccessful name="Attempts" num_attempts="{attempts}">
+          <Fallback name="AttemptOrRecover">
+            <SubTree ID="GraspAndLift" _autoremap="true"/>
+            <!-- A failed attempt leaves the gripper open and the arm at home, then fails so
+                 that the retry starts over with a fresh look. -->
+            <ForceFailure name="FailAfterRecovering">
+              <SubTree ID="Recover" _autoremap="true"/>
+            </ForceFailure>
+          </Fallback>
+        </RetryUntilSuccessful>
+        <GiveUp reason="no garment grasped and lifted within the attempts"/>
+      </Fallback>
+      <SubTree ID="Hang" _autoremap="true"/>
+    </Sequence>
+  </BehaviorTree>
+
+  <BehaviorTree ID="GraspAndLift">
+    <Sequence>
+      <Timeout name="PerceptionTimeout" msec="{perception_timeout_ms}">
+        <WaitForGrasp name="Perceive" grasp="{grasp}"/>
+      </Timeout>
+      <SymmetricGrasp name="ChooseFingerOrder" pose="{grasp}" out="{grasp}"/>
+      <ApproachPose name="PreGraspPose" pose="{grasp}" distance="{pre_grasp_offset}" approach="{pre_grasp}"/>
+      <MoveJoint name="PreGrasp" target="{pre_grasp}" speed="{joint_speed}"/>
+      <MoveLinear name="Insert" target="{grasp}" speed="{insert_speed}"/>
+      <CloseGripper name="Grasp"/>
+      <Translate name="LiftPose" pose="{grasp}" z="{lift_height}" out="{lifted}"/>
+      <MoveLinear name="Lift" target="{lifted}" speed="{carry_speed}"/>
+      <Sequence name="LiftCheck">
+        <IsHolding name="GripperHolds"/>
+        <RegionLeft name="RegionLeftTable" grasp="{grasp}"/>
+      </Sequence>
+    </Sequence>
+  </BehaviorTree>
+
+  <BehaviorTree ID="Recover">
+    <Sequence>
+      <OpenGripper name="OpenToRetry"/>
+      <CurrentPose name="Here" pose="{here}"/>
+      <Translate name="AboveHere" pose="{here}" z="0.1" out="{above}"/>
+      <MoveLinear name="BackOff" target="{above}" speed="{carry_speed}"/>
+      <MoveToJoints name="RetreatHome" joints="{home}" speed="{joint_speed}"/>
+    </Sequence>
+  </BehaviorTree>
+
+  <BehaviorTree ID="Hang">
+    <Sequence>
+      <MoveJoint name="ToWaypoint" target="{waypoint}" speed="{joint_speed}"/>
+      <MoveLinear name="OntoHook" target="{hook}" speed="{carry_speed}"/>
+      <OpenGripper name="Release"/>
+      <MoveLinear name="Retreat" target="{waypoint}" speed="{carry_speed}"/>
+      <MoveToJoints name="ReturnHome" joints="{home}" speed="{joint_speed}"/>
+    </Sequence>
+  </BehaviorTree>
+
+
+  <!-- The node palette for Groot2: `garmentflow tree model` writes it; a test keeps it current. -->
+  <TreeNodesModel>
+    <Action ID="ApproachPose">
+      <input_port name="pose" type="Pose">the pose to approach</input_port>
+      <input_port name="distance" type="double">metres back along the pose's Z</input_port>
+      <output_port name="approach" type="Pose">the pose moved back</output_port>
+    </Action>
+    <Action ID="CloseGripper">
+      <input_port name="force" type="double" default="{grip_force}">force limit, newtons</input_port>
+      <input_port name="timeout_ms" type="unsigned int" default="{motion_timeout_ms}">longest the move may take</input_port>
+    </Action>
+    <Action ID="CurrentPose">
+      <output_port name="pose" type="Pose">the tool pose from the measured joints</output_port>
+    </Action>
+    <Action ID="GiveUp">
+      <input_port name="reason" type="std::string">said in the status</input_port>
+    </Action>
+    <Condition ID="IsHolding">
+      <input_port name="min_width" type="double" default="{held_min_width}">narrower than this holds nothing, m</input_port>
+    </Condition>
+    <Action ID="MoveJoint">
+      <input_port name="target" type="Pose">tool pose to reach</input_port>
+      <input_port name="speed" type="double">joint speed, rad/s</input_port>
+      <input_port name="timeout_ms" type="unsigned int" default="{motion_timeout_ms}">longest the move may take</input_port>
+    </Action>
+    <Action ID="MoveLinear">
+      <input_port name="target" type="Pose">tool pose to reach</input_port>
+      <input_port name="speed" type="double">tool speed, m/s</input_port>
+      <input_port name="timeout_ms" type="unsigned int" default="{motion_timeout_ms}">longest the move may take</input_port>
+    </Action>
+    <Action ID="MoveToJoints">
+      <input_port name="joints" type="std::vector&lt;double&gt;">six joint angles, radians</input_port>
+      <input_port name="speed" type="double">joint speed, rad/s</input_port>
+      <input_port name="timeout_ms" type="unsigned int" default="{motion_timeout_ms}">longest the move may take</input_port>
+    </Action>
+    <Action ID="OpenGripper">
+      <input_port name="width" type="double" default="{open_width}">opening, metres</input_port>
+      <input_port name="force" type="double" default="{grip_force}">force limit, newtons</input_port>
+      <input_port name="timeout_ms" type="unsigned int" default="{motion_timeout_ms}">longest the move may take</input_port>
+    </Action>
+    <Action ID="RegionLeft">
+      <input_port name="grasp" type="Pose">where the region was grasped</input_port>
+      <input_port name="radius" type="double" default="{slip_radius}">a region this close to it has slipped back, m</input_port>
+    </Action>
+    <Action ID="SymmetricGrasp">
+      <input_port name="pose" type="Pose">a grasp pose</input_port>
+      <output_port name="out" type="Pose">the pose or its half-turn about Z, whichever the arm reaches nearer</output_port>
+    </Action>
+    <Action ID="Translate">
+      <input_port name="pose" type="Pose">the pose to move</input_port>
+      <input_port name="x" type="double" default="0">metres along the base X</input_port>
+      <input_port name="y" type="double" default="0">metres along the base Y</input_port>
+      <input_port name="z" type="double" default="0">metres along the base Z</input_port>
+      <output_port name="out" type="Pose">the moved pose</output_port>
+    </Action>
+    <Action ID="WaitForGrasp">
+      <output_port name="grasp" type="Pose">the grasp pose of the first fresh frame</output_port>
+      <input_port name="max_misses" type="int" default="{max_misses}">frames without a region before failing</input_port>
+    </Action>
+  </TreeNodesModel>
+</root>

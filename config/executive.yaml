@@ -1,0 +1,34 @@
+# The executive: the behaviour tree that grasps a garment by its region and hangs it on the peg.
+# Every value below reaches the tree as a blackboard entry of the same name (see the tree file).
+# Poses are the fingertips' in the robot base frame, written as UR does: [x, y, z, rx, ry, rz]
+# (metres, rotation vector in radians; [pi, 0, 0] points the tool straight down).
+# Paths are relative to this file.
+tree: ../behaviors/trees/hang_garment.xml
+safety: safety.yaml           # the envelope every motion is checked against
+robot: ur5                    # ur5 (CB3 DH) or ur5e
+tick_hz: 20                   # tree ticks per second
+attempts: 3                   # perceive ... lift-check tries before giving up
+home_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]   # tool down, beside the table, out of the camera's view
+waypoint: [0.35, 0.30, 0.50, 3.14159, 0.0, 0.0]     # passed on the way to the hook
+hook: [0.20, 0.50, 0.45, 3.14159, 0.0, 0.0]         # the hook centre on the peg
+pre_grasp_offset: 0.05        # metres back along the approach (paper: 50 mm)
+lift_height: 0.4              # metres the garment is lifted before the check (paper: 0.4 m)
+speeds:
+  joint: 0.8                  # rad/s, free moves
+  insert: 0.05                # m/s, pre-grasp to grasp
+  carry: 0.15                 # m/s, lifting and moving onto the hook
+gripper:
+  open_width: 0.085           # metres
+  force: 40                   # newtons
+  held_min_width: 0.002       # fingers closer than this hold nothing
+lift_check:
+  slip_radius: 0.10           # a region seen this close to the grasp point after the lift has slipped
+perception:
+  max_misses: 10              # frames in a row without a region before an attempt fails
+timeouts:
+  perception_ms: 10000
+  motion_ms: 30000
+motion:
+  joint_tolerance: 0.01       # rad: a motion has arrived
+  line_step: 0.005            # metres between checked samples of a straight line
+  max_joint_jump: 0.2         # rad between samples: more is a discontinuity (branch flip)

@@ -1,0 +1,235 @@
+//! `config/executive.yaml`: the tree to run, the configured poses, speeds, attempts and checks.
+//! Every value reaches the tree as a blackboard entry, so the tree file refers to them by name.
+
+use std::path::{Path, PathBuf};
+
+use garmentflow_motion::{Envelope, Joints, UrModel};
+use garmentflow_types::camera::yaml_error;
+use garmentflow_types::error::yaml_line_of;
+use garmentflow_types::InputError;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde::Deserialize;
+
+/// The executive's settings, with the files it names already loaded.
+#[derive(Debug, Clone)]
+pub struct ExecutiveConfig {
+    /// The behaviour tree file.
+    pub tree: PathBuf,
+    /// The arm.
+    pub model: UrModel,
+    /// The safety envelope (from the `safety` file).
+    pub envelope: Envelope,
+    /// Tree ticks per second.
+    pub tick_hz: f64,
+    /// Attempts at perceive … lift-check before giving up.
+    pub attempts: i64,
+    /// Joint configuration to start from, retreat to between attempts, and end at.
+    pub home: Joints,
+    /// Pose passed on the way to the hook (fingertips, base frame).
+    pub waypoint: Isometry3<f64>,
+    /// Where the garment is hung: the hook centre (fingertips, base frame).
+    pub hook: Isometry3<f64>,
+    /// Metres back along the approach for the pre-grasp.
+    pub pre_grasp_offset: f64,
+    /// Metres the grasped garment is lifted.
+    pub lift_height: f64,
+    /// Joint speed of free moves, rad/s.
+    pub joint_speed: f64,
+    /// Tool speed of the insertion, m/s.
+    pub insert_speed: f64,
+    /// Tool speed of lifting and hanging, m/s.
+    pub carry_speed: f64,
+    /// Gripper opening, metres.
+    pub open_width: f64,
+    /// Grip force, newtons.
+    pub grip_force: f64,
+    /// A closed gripper narrower than this holds nothing, metres.
+    pub held_min_width: f64,
+    /// After the lift, a region found within this distance of the grasp point means it slipped.
+    pub slip_radius: f64,
+    /// Consecutive frames without a region before perception gives up.
+    pub max_misses: i64,
+    /// Longest wait for a grasp pose, milliseconds.
+    pub perception_timeout_ms: u64,
+    /// Longest a motion may take, milliseconds.
+    pub motion_timeout_ms: u64,
+    /// A motion has arrived when every joint is within this of its target, radians.
+    pub joint_tolerance: f64,
+    /// Sampling of straight lines, metres.
+    pub line_step: f64,
+    /// Largest joint step between line samples before the line counts as discontinuous, radians.
+    pub max_joint_jump: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Raw {
+    tree: PathBuf,
+    safety: PathBuf,
+    robot: String,
+    tick_hz: f64,
+    attempts: i64,
+    home_joints: [f64; 6],
+    waypoint: [f64; 6],
+    hook: [f64; 6],
+    pre_grasp_offset: f64,
+    lift_height: f64,
+    speeds: RawSpeeds,
+    gripper: RawGripper,
+    lift_check: RawLiftCheck,
+    timeouts: RawTimeouts,
+    motion: RawMotion,
+    perception: RawPerception,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpeeds {
+    joint: f64,
+    insert: f64,
+    carry: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGripper {
+    open_width: f64,
+    force: f64,
+    held_min_width: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLiftCheck {
+    slip_radius: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTimeouts {
+    perception_ms: u64,
+    motion_ms: u64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMotion {
+    joint_tolerance: f64,
+    line_step: f64,
+    max_joint_jump: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPerception {
+    max_misses: i64,
+}
+
+/// A pose written as UR does: `[x, y, z, rx, ry, rz]`, metres and a rotation vector (radians).
+pub fn pose_from_ur(p: &[f64; 6]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
+    )
+}
+
+/// The UR form `[x, y, z, rx, ry, rz]` of a pose.
+pub fn pose_to_ur(pose: &Isometry3<f64>) -> [f64; 6] {
+    let t = pose.translation.vector;
+    let r = pose.rotation.scaled_axis();
+    [t.x, t.y, t.z, r.x, r.y, r.z]
+}
+
+impl ExecutiveConfig {
+    /// Reads the file; `tree` and `safety` are relative to the file's folder.
+    pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
+        let raw: Raw = serde_yaml::from_str(&text).map_err(|e| yaml_error(path, &e))?;
+        let err = |key: &str, msg: String| InputError::at(path, yaml_line_of(&text, key), 1, msg);
+        let model = match raw.robot.as_str() {
+            "ur5" => UrModel::UR5,
+            "ur5e" => UrModel::UR5E,
+            other => return Err(err("robot", format!("robot `{other}` is not known (ur5, ur5e)"))),
+        };
+        let positive = [
+            ("tick_hz", raw.tick_hz),
+            ("joint", raw.speeds.joint),
+            ("insert", raw.speeds.insert),
+            ("carry", raw.speeds.carry),
+            ("open_width", raw.gripper.open_width),
+            ("force", raw.gripper.force),
+            ("slip_radius", raw.lift_check.slip_radius),
+            ("lift_height", raw.lift_height),
+            ("joint_tolerance", raw.motion.joint_tolerance),
+            ("line_step", raw.motion.line_step),
+            ("max_joint_jump", raw.motion.max_joint_jump),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(err(key, format!("{key} must be a positive number, not {v}")));
+            }
+        }
+        for (key, v) in [("pre_grasp_offset", raw.pre_grasp_offset), ("held_min_width", raw.gripper.held_min_width)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(err(key, format!("{key} must be a non-negative number, not {v}")));
+            }
+        }
+        if raw.attempts < 1 {
+            return Err(err("attempts", format!("attempts must be at least 1, not {}", raw.attempts)));
+        }
+        if raw.perception.max_misses < 1 {
+            return Err(err("max_misses", "max_misses must be at least 1".into()));
+        }
+        let finite = |key: &str, v: &[f64]| {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err(err(key, format!("{key} must be finite numbers")))
+            }
+        };
+        finite("home_joints", &raw.home_joints)?;
+        finite("waypoint", &raw.waypoint)?;
+        finite("hook", &raw.hook)?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let envelope = Envelope::from_yaml_file(&dir.join(&raw.safety))?;
+        for (key, speed, limit) in [
+            ("joint", raw.speeds.joint, envelope.max_joint_speed),
+            ("insert", raw.speeds.insert, envelope.max_linear_speed),
+            ("carry", raw.speeds.carry, envelope.max_linear_speed),
+        ] {
+            if speed > limit {
+                return Err(err(key, format!("speeds.{key} {speed} exceeds the safety envelope's {limit}")));
+            }
+        }
+        let tree = dir.join(&raw.tree);
+        if !tree.is_file() {
+            return Err(err("tree", format!("tree file {} does not exist", tree.display())));
+        }
+        Ok(Self {
+            tree,
+            model,
+            envelope,
+            tick_hz: raw.tick_hz,
+            attempts: raw.attempts,
+            home: raw.home_joints,
+            waypoint: pose_from_ur(&raw.waypoint),
+            hook: pose_from_ur(&raw.hook),
+            pre_grasp_offset: raw.pre_grasp_offset,
+            lift_height: raw.lift_height,
+            joint_speed: raw.speeds.joint,
+            insert_speed: raw.speeds.insert,
+            carry_speed: raw.speeds.carry,
+            open_width: raw.gripper.open_width,
+            grip_force: raw.gripper.force,
+            held_min_width: raw.gripper.held_min_width,
+            slip_radius: raw.lift_check.slip_radius,
+            max_misses: raw.perception.max_misses,
+            perception_timeout_ms: raw.timeouts.perception_ms,
+            motion_timeout_ms: raw.timeouts.motion_ms,
+            joint_tolerance: raw.motion.joint_tolerance,
+            line_step: raw.motion.line_step,
+            max_joint_jump: raw.motion.max_joint_jump,
+        })
+    }
+}

@@ -1,0 +1,125 @@
+//! The executive: the configured tree over a [`Cell`], ticked by the caller at the configured
+//! rate, with its status for logs and visualisation.
+
+use std::time::Duration;
+
+use garmentflow_behaviors::{Failure, Status, Tree};
+use garmentflow_types::InputError;
+
+use crate::cell::{Cell, Target};
+use crate::config::ExecutiveConfig;
+use crate::leaves::registry;
+
+/// Where the task stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// Not ticked yet.
+    Waiting,
+    /// The tree is running.
+    Running,
+    /// The garment hangs.
+    Succeeded,
+    /// The tree failed (see the last failure).
+    Failed,
+    /// Halted from outside (the dataflow stopped).
+    Halted,
+}
+
+impl Phase {
+    /// Lower-case name for messages.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Phase::Waiting => "waiting",
+            Phase::Running => "running",
+            Phase::Succeeded => "succeeded",
+            Phase::Failed => "failed",
+            Phase::Halted => "halted",
+        }
+    }
+}
+
+/// Published every tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExecutiveStatus {
+    /// The task's phase.
+    pub phase: Phase,
+    /// Running leaves ("the active node").
+    pub active: Vec<String>,
+    /// The attempt under way (0 outside the retry loop).
+    pub attempt: u64,
+    /// The last failure any node reported.
+    pub last_failure: Option<Failure>,
+}
+
+/// The tree and the world it acts on.
+pub struct Executive {
+    tree: Tree<Cell>,
+    /// Inputs and the command outbox.
+    pub cell: Cell,
+    phase: Phase,
+}
+
+impl Executive {
+    /// Loads the configured tree and puts the configuration on its blackboard.
+    pub fn new(config: ExecutiveConfig) -> Result<Self, InputError> {
+        let mut tree = Tree::load(&config.tree, &registry())?;
+        let board = tree.blackboard();
+        board.set("home", config.home.to_vec());
+        board.set("waypoint", Target(config.waypoint));
+        board.set("hook", Target(config.hook));
+        board.set("attempts", config.attempts);
+        board.set("max_misses", config.max_misses);
+        board.set("perception_timeout_ms", config.perception_timeout_ms);
+        board.set("motion_timeout_ms", config.motion_timeout_ms);
+        for (key, v) in [
+            ("pre_grasp_offset", config.pre_grasp_offset),
+            ("lift_height", config.lift_height),
+            ("joint_speed", config.joint_speed),
+            ("insert_speed", config.insert_speed),
+            ("carry_speed", config.carry_speed),
+            ("open_width", config.open_width),
+            ("grip_force", config.grip_force),
+            ("held_min_width", config.held_min_width),
+            ("slip_radius", config.slip_radius),
+        ] {
+            board.set(key, v);
+        }
+        Ok(Self { tree, cell: Cell::new(config), phase: Phase::Waiting })
+    }
+
+    /// One tick at `now`; a finished task is not restarted.
+    pub fn tick(&mut self, now: Duration) -> Phase {
+        if matches!(self.phase, Phase::Waiting | Phase::Running) {
+            self.phase = match self.tree.tick(&mut self.cell, now) {
+                Status::Running => Phase::Running,
+                Status::Success => Phase::Succeeded,
+                Status::Failure => Phase::Failed,
+            };
+        }
+        self.phase
+    }
+
+    /// Halts the tree (running motions are stopped) and the task.
+    pub fn halt(&mut self, now: Duration) {
+        let running = self.tree.is_running();
+        self.tree.halt(&mut self.cell, now);
+        if !running {
+            // Nothing was moving through the tree, but the arm is stopped all the same.
+            self.cell.stop_arm();
+        }
+        if matches!(self.phase, Phase::Waiting | Phase::Running) {
+            self.phase = Phase::Halted;
+        }
+    }
+
+    /// The task's status.
+    pub fn status(&self) -> ExecutiveStatus {
+        let snap = self.tree.snapshot();
+        ExecutiveStatus {
+            phase: self.phase,
+            active: snap.running,
+            attempt: snap.attempts.first().map_or(0, |a| a.attempt),
+            last_failure: snap.last_failure,
+        }
+    }
+}

@@ -1,0 +1,341 @@
+//! The hanging tree against a scripted cell: an arm that follows the commanded waypoints, a
+//! gripper that closes on the garment when the fingertips are at it, a garment that can be
+//! scripted to slip out during the lift, and a camera that reports where the region is.
+
+use std::path::Path;
+use std::time::Duration;
+
+use garmentflow_executive::{
+    Command, Executive, ExecutiveConfig, GripperState, MoveKind, Perception, Phase, RobotState,
+};
+use garmentflow_motion::Joints;
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+
+const TICK: Duration = Duration::from_millis(50);
+/// The scripted arm advances this many waypoints per tick.
+const WAYPOINTS_PER_TICK: usize = 8;
+
+fn config() -> ExecutiveConfig {
+    ExecutiveConfig::from_yaml_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/executive.yaml"))
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The garment: a region point that follows the fingers while held.
+#[derive(Clone)]
+struct Garment {
+    region: Point3<f64>,
+    yaw: f64,
+    held: bool,
+    on_hook: bool,
+}
+
+struct ScriptedCell {
+    joints: Joints,
+    path: Vec<Joints>,
+    motion_id: u64,
+    width: f64,
+    gripper_id: u64,
+    gripper_busy: u32,
+    garment: Option<Garment>,
+    /// Grasps that slip out during the lift before one holds.
+    slips: u32,
+    /// The camera publishes every this many ticks (0: never).
+    camera_every: u64,
+    /// The arm's pose when the current grasp closed (to tell a lift).
+    grasped_at_z: f64,
+    commands: Vec<Command>,
+    tool_length: f64,
+    hook: Isometry3<f64>,
+    ticks: u64,
+}
+
+impl ScriptedCell {
+    fn new(config: &ExecutiveConfig, garment: Option<Garment>, slips: u32) -> Self {
+        Self {
+            joints: config.home,
+            path: Vec::new(),
+            motion_id: 0,
+            width: 0.0,
+            gripper_id: 0,
+            gripper_busy: 0,
+            garment,
+            slips,
+            camera_every: 3,
+            grasped_at_z: 0.0,
+            commands: Vec::new(),
+            tool_length: config.envelope.tool_length,
+            hook: config.hook,
+            ticks: 0,
+        }
+    }
+
+    fn tool(&self, exec: &Executive) -> Isometry3<f64> {
+        exec.cell.model().forward(&self.joints) * Translation3::new(0.0, 0.0, self.tool_length)
+    }
+
+    /// Applies the executive's commands, advances the world one tick and feeds the inputs back.
+    fn step(&mut self, exec: &mut Executive) {
+        for c in exec.cell.take_commands() {
+            match &c {
+                Command::Motion(m) => {
+                    self.motion_id = m.id;
+                    self.path = m.waypoints.clone();
+                }
+                Command::Gripper(g) => {
+                    self.gripper_id = g.id;
+                    self.gripper_busy = 2;
+                    if g.width > 0.0 {
+                        self.width = g.width;
+                        let at_hook = (self.tool(exec).translation.vector - self.hook.translation.vector).norm() < 0.02;
+                        if let Some(garment) = &mut self.garment {
+                            if garment.held {
+                                garment.held = false;
+                                garment.on_hook = at_hook;
+                                if !at_hook {
+                                    garment.region.z = 0.01; // falls back onto the table
+                                }
+                            }
+                        }
+                    } else {
+                        let tip = self.tool(exec).translation.vector;
+                        let caught = self.garment.as_mut().filter(|g| (g.region.coords - tip).norm() < 0.015);
+                        match caught {
+                            Some(g) => {
+                                g.held = true;
+                                self.width = 0.003;
+                                self.grasped_at_z = tip.z;
+                            }
+                            None => self.width = 0.0,
+                        }
+                    }
+                }
+                Command::Stop => self.path.clear(),
+            }
+            self.commands.push(c);
+        }
+        let n = self.path.len().min(WAYPOINTS_PER_TICK);
+        if let Some(&q) = self.path[..n].last() {
+            self.joints = q;
+        }
+        self.path.drain(..n);
+        self.gripper_busy = self.gripper_busy.saturating_sub(1);
+        let tip = self.tool(exec).translation.vector;
+        let slips = &mut self.slips;
+        if let Some(g) = self.garment.as_mut().filter(|g| g.held) {
+            if tip.z > self.grasped_at_z + 0.05 && *slips > 0 {
+                *slips -= 1;
+                g.held = false;
+                self.width = 0.0;
+            } else {
+                g.region = Point3::from(tip);
+            }
+        }
+        self.ticks += 1;
+        exec.cell.set_robot(RobotState {
+            joints: self.joints,
+            busy: !self.path.is_empty(),
+            command_id: self.motion_id,
+            fault: None,
+        });
+        exec.cell.set_gripper(GripperState {
+            width: self.width,
+            busy: self.gripper_busy > 0,
+            command_id: self.gripper_id,
+            fault: None,
+        });
+        if self.camera_every > 0 && self.ticks.is_multiple_of(self.camera_every) {
+            let frame_id = self.ticks;
+            exec.cell.add_perception(match &self.garment {
+                Some(g) if !g.on_hook => Perception::Grasp {
+                    frame_id,
+                    pose: Isometry3::from_parts(
+                        g.region.coords.into(),
+                        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), g.yaw)
+                            * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI),
+                    ),
+                },
+                _ => Perception::NoGrasp { frame_id, reason: "empty mask".into() },
+            });
+        }
+    }
+}
+
+struct Run {
+    phase: Phase,
+    failures: Vec<String>,
+    attempts_seen: u64,
+    ticks: u64,
+}
+
+/// Ticks until the task ends (or `limit` ticks), collecting every distinct failure reason.
+fn run(exec: &mut Executive, cell: &mut ScriptedCell, limit: u64) -> Run {
+    let mut failures: Vec<String> = Vec::new();
+    let mut attempts_seen = 0;
+    let mut now = Duration::ZERO;
+    for t in 0..limit {
+        cell.step(exec);
+        let phase = exec.tick(now);
+        let status = exec.status();
+        attempts_seen = attempts_seen.max(status.attempt);
+        if let Some(f) = status.last_failure {
+            let line = format!("{}: {}", f.node, f.reason);
+            if failures.last() != Some(&line) {
+                failures.push(line);
+            }
+        }
+        if !matches!(phase, Phase::Running | Phase::Waiting) {
+            cell.step(exec); // deliver the last commands
+            return Run { phase, failures, attempts_seen, ticks: t };
+        }
+        now += TICK;
+    }
+    panic!("still running after {limit} ticks; failures {failures:?}");
+}
+
+fn garment_at(x: f64, y: f64, z: f64) -> Option<Garment> {
+    Some(Garment { region: Point3::new(x, y, z), yaw: 0.3, held: false, on_hook: false })
+}
+
+/// Every motion that left the executive lies inside the envelope, waypoint by waypoint.
+fn assert_all_inside(exec: &Executive, cell: &ScriptedCell) {
+    let c = &exec.cell.config;
+    for cmd in &cell.commands {
+        if let Command::Motion(m) = cmd {
+            for q in &m.waypoints {
+                c.envelope
+                    .check_joints(&c.model, q)
+                    .unwrap_or_else(|r| panic!("motion {} left the envelope: {r}", m.id));
+            }
+            c.envelope.check_path(&c.model, &m.waypoints, m.duration).unwrap();
+        }
+    }
+}
+
+#[test]
+fn the_first_grasp_slips_the_second_holds_and_the_garment_is_hung() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 1);
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!(r.phase, Phase::Succeeded, "failures: {:?}", r.failures);
+    assert_eq!(r.attempts_seen, 2);
+    assert_eq!(r.failures, ["GripperHolds: gripper closed on nothing (0.0 mm)"]);
+    assert!(cell.garment.as_ref().unwrap().on_hook, "the garment hangs on the hook");
+    assert_all_inside(&exec, &cell);
+
+    // Between the attempts: the gripper opened and the arm went home before the second insert.
+    let linear: Vec<usize> = cell
+        .commands
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| matches!(c, Command::Motion(m) if m.kind == MoveKind::Linear))
+        .map(|(i, _)| i)
+        .collect();
+    // insert, lift, back-off, insert, lift, onto-hook, retreat
+    assert_eq!(linear.len(), 7, "{:?}", cell.commands.len());
+    let between = &cell.commands[linear[1] + 1..linear[3]];
+    assert!(matches!(between[0], Command::Gripper(ref g) if g.width == config.open_width));
+    let home = between.iter().any(|c| matches!(c, Command::Motion(m) if m.waypoints.last() == Some(&config.home)));
+    assert!(home, "the arm retreats home between attempts");
+    // The pre-grasp is 50 mm back along the approach (straight down here) from the grasp.
+    let pre_grasp = cell
+        .commands
+        .iter()
+        .find_map(|c| match c {
+            Command::Motion(m) if m.kind == MoveKind::Joint => m.waypoints.last(),
+            _ => None,
+        })
+        .unwrap();
+    let tip = exec.cell.model().forward(pre_grasp) * Translation3::new(0.0, 0.0, config.envelope.tool_length);
+    assert!((tip.translation.vector - Vector3::new(0.5, 0.05, 0.06)).norm() < 1e-6, "{}", tip.translation.vector);
+}
+
+#[test]
+fn a_grasp_that_holds_at_once_needs_one_attempt() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.45, -0.1, 0.01), 0);
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!((r.phase, r.attempts_seen), (Phase::Succeeded, 1), "{:?}", r.failures);
+    assert!(r.failures.is_empty());
+    assert_eq!(cell.joints, config.home, "the arm ends at home");
+}
+
+#[test]
+fn no_visible_region_gives_up_cleanly_after_the_attempts() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, None, 0);
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!(r.phase, Phase::Failed);
+    assert_eq!(r.attempts_seen, 3);
+    assert!(r.failures[0].starts_with("Perceive: no region visible in 10 frames"), "{:?}", r.failures);
+    assert_eq!(r.failures.last().unwrap(), "GiveUp: no garment grasped and lifted within the attempts");
+    assert!((cell.joints.iter().zip(&config.home)).all(|(a, b)| (a - b).abs() < 1e-9), "ends at home");
+    assert_all_inside(&exec, &cell);
+}
+
+#[test]
+fn an_unreachable_grasp_is_never_commanded() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(1.4, 0.0, 0.01), 0);
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!(r.phase, Phase::Failed);
+    assert!(
+        r.failures[0].starts_with("PreGrasp: unreachable: no joint solution for the tool at [1.400, 0.000, 0.060]"),
+        "{:?}",
+        r.failures
+    );
+    assert_eq!(r.attempts_seen, 3);
+    assert_all_inside(&exec, &cell);
+}
+
+#[test]
+fn a_grasp_below_the_table_is_refused_by_the_envelope() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.0, -0.04), 0);
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!(r.phase, Phase::Failed);
+    assert!(
+        r.failures[0].starts_with("Insert: refused: tool at [0.500, 0.000, -0.000] m would leave the workspace"),
+        "{:?}",
+        r.failures
+    );
+    assert_all_inside(&exec, &cell);
+}
+
+#[test]
+fn a_silent_camera_times_out_each_attempt() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    cell.camera_every = 0;
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!(r.phase, Phase::Failed);
+    assert_eq!(r.failures[0], "PerceptionTimeout: timed out after 10000 ms");
+    let seconds = r.ticks as f64 * TICK.as_secs_f64();
+    assert!((30.0..40.0).contains(&seconds), "three 10 s timeouts plus the moves, took {seconds} s");
+}
+
+#[test]
+fn halting_stops_the_arm_mid_motion() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    let mut now = Duration::ZERO;
+    while !exec.status().active.iter().any(|a| a == "Insert") {
+        cell.step(&mut exec);
+        exec.tick(now);
+        now += TICK;
+        assert!(now < Duration::from_secs(60));
+    }
+    cell.step(&mut exec); // the insertion starts
+    exec.halt(now);
+    assert_eq!(exec.status().phase, Phase::Halted);
+    assert!(exec.status().active.is_empty());
+    assert_eq!(exec.cell.take_commands(), [Command::Stop]);
+    assert_eq!(exec.tick(now + TICK), Phase::Halted, "a halted task stays halted");
+    assert!(exec.cell.take_commands().is_empty());
+}
