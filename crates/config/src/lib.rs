@@ -5,6 +5,8 @@
 //! are strict: an unknown key, a wrong type or an out-of-range value is an error that names the
 //! file and the line.
 
+pub mod hardware;
+
 use std::path::{Path, PathBuf};
 
 use garmentflow_perception::{GraspParams, Strategy};

@@ -54,14 +54,14 @@ pub enum Perception {
     /// A grasp pose (fingertips, base frame, Z the approach).
     Grasp {
         /// The camera frame it came from.
-        frame_id: u64,
+        frame_id: String,
         /// The pose.
         pose: Isometry3<f64>,
     },
     /// No grasp in this frame.
     NoGrasp {
         /// The camera frame.
-        frame_id: u64,
+        frame_id: String,
         /// Why (`empty mask`, ...).
         reason: String,
     },
@@ -181,6 +181,9 @@ impl Cell {
     /// inside the envelope (every waypoint, every segment's speed). Returns its id.
     pub fn send_motion(&mut self, kind: MoveKind, waypoints: Vec<Joints>, duration: f64) -> Result<u64, String> {
         let robot = self.robot.as_ref().ok_or("no robot state yet")?;
+        if let Some(fault) = &robot.fault {
+            return Err(format!("robot fault: {fault}"));
+        }
         let (first, last) = match (waypoints.first(), waypoints.last()) {
             (Some(f), Some(l)) => (*f, *l),
             _ => return Err("empty path".into()),

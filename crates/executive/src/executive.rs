@@ -13,7 +13,7 @@ use crate::leaves::registry;
 /// Where the task stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
-    /// Not ticked yet.
+    /// Not started: waiting for the arm and the gripper to report a healthy state.
     Waiting,
     /// The tree is running.
     Running,
@@ -87,8 +87,19 @@ impl Executive {
         Ok(Self { tree, cell: Cell::new(config), phase: Phase::Waiting })
     }
 
-    /// One tick at `now`; a finished task is not restarted.
+    /// Whether the task may start: the arm reports a state without a fault, and the gripper a
+    /// state.
+    pub fn cell_ready(&self) -> bool {
+        matches!(self.cell.robot(), Some(r) if r.fault.is_none())
+            && self.cell.gripper().is_some_and(|g| g.fault.is_none())
+    }
+
+    /// One tick at `now`. The task waits until the cell is ready, then runs; a finished task is
+    /// not restarted.
     pub fn tick(&mut self, now: Duration) -> Phase {
+        if self.phase == Phase::Waiting && !self.cell_ready() {
+            return self.phase;
+        }
         if matches!(self.phase, Phase::Waiting | Phase::Running) {
             self.phase = match self.tree.tick(&mut self.cell, now) {
                 Status::Running => Phase::Running,

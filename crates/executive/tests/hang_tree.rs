@@ -144,7 +144,7 @@ impl ScriptedCell {
             fault: None,
         });
         if self.camera_every > 0 && self.ticks.is_multiple_of(self.camera_every) {
-            let frame_id = self.ticks;
+            let frame_id = self.ticks.to_string();
             exec.cell.add_perception(match &self.garment {
                 Some(g) if !g.on_hook => Perception::Grasp {
                     frame_id,
@@ -338,4 +338,23 @@ fn halting_stops_the_arm_mid_motion() {
     assert_eq!(exec.cell.take_commands(), [Command::Stop]);
     assert_eq!(exec.tick(now + TICK), Phase::Halted, "a halted task stays halted");
     assert!(exec.cell.take_commands().is_empty());
+}
+
+#[test]
+fn the_task_waits_for_a_healthy_cell_before_it_starts() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    assert_eq!(exec.tick(Duration::ZERO), Phase::Waiting, "no states yet");
+    exec.cell.set_robot(RobotState {
+        joints: config.home,
+        busy: false,
+        command_id: 0,
+        fault: Some("no RTDE data yet".into()),
+    });
+    exec.cell.set_gripper(GripperState { width: 0.085, busy: false, command_id: 0, fault: None });
+    assert_eq!(exec.tick(TICK), Phase::Waiting, "the arm reports a fault");
+    assert!(exec.cell.take_commands().is_empty());
+    exec.cell.set_robot(RobotState { joints: config.home, busy: false, command_id: 0, fault: None });
+    assert_eq!(exec.tick(TICK * 2), Phase::Running);
+    assert!(matches!(exec.cell.take_commands()[..], [Command::Gripper(_)]), "at home already: only the gripper opens");
 }

@@ -7,14 +7,26 @@ use garmentflow_config::{RegionProfile, SegmenterConfig};
 use garmentflow_types::CameraModel;
 
 use crate::camera::ReplayCamera;
+use crate::cell::{ExecutiveNode, GripperNode, RobotNode};
 use crate::pipeline::{Clusterer, PoseStage, Skeletoniser, SurfaceVariation};
 use crate::recording::{run_replay, Recorder};
 use crate::segmenter::{HsvTag, MaskFiles};
 use crate::{run_stage, Stage};
 
 /// The nodes this binary provides.
-pub const NODES: [&str; 8] =
-    ["camera", "segmenter", "clusterer", "skeletoniser", "surface-variation", "pose", "record", "replay"];
+pub const NODES: [&str; 11] = [
+    "camera",
+    "segmenter",
+    "clusterer",
+    "skeletoniser",
+    "surface-variation",
+    "pose",
+    "executive",
+    "robot",
+    "gripper",
+    "record",
+    "replay",
+];
 
 /// The inputs each node reads and the outputs it sends, as a dataflow must wire them.
 pub fn ports(name: &str) -> Option<(&'static [&'static str], &'static [&'static str])> {
@@ -25,6 +37,10 @@ pub fn ports(name: &str) -> Option<(&'static [&'static str], &'static [&'static 
         "skeletoniser" => (&["region"], &["centre", "skeleton"]),
         "surface-variation" => (&["depth", "region", "centre"], &["grasp_region"]),
         "pose" => (&["grasp_region"], &["grasp_pose"]),
+        "executive" => {
+            (&["tick", "grasp_pose", "robot_state", "gripper_state"], &["robot_command", "gripper_command", "status"])
+        }
+        "robot" | "gripper" => (&["tick", "command"], &["state"]),
         _ => return None,
     })
 }
@@ -54,6 +70,12 @@ pub struct NodeSettings {
     pub fast: bool,
     /// replay: timing scale (1.0 = recorded timing, 0.5 = half speed).
     pub speed: f64,
+    /// executive: `config/executive.yaml`.
+    pub executive: Option<PathBuf>,
+    /// robot: `config/robot.yaml`.
+    pub robot: Option<PathBuf>,
+    /// gripper: `config/gripper.yaml`.
+    pub gripper: Option<PathBuf>,
 }
 
 fn need<'a>(value: &'a Option<PathBuf>, flag: &str, node: &str) -> eyre::Result<&'a PathBuf> {
@@ -85,6 +107,9 @@ pub fn build_stage(name: &str, s: &NodeSettings) -> eyre::Result<Box<dyn Stage>>
             Box::new(SurfaceVariation::new(camera()?, p.strategy, p.grasp))
         }
         "pose" => Box::new(PoseStage { camera: camera()?, pre_grasp_offset: profile()?.grasp.pre_grasp_offset }),
+        "executive" => Box::new(ExecutiveNode::open(need(&s.executive, "--executive", name)?)?),
+        "robot" => Box::new(RobotNode::open(need(&s.robot, "--robot", name)?)?),
+        "gripper" => Box::new(GripperNode::open(need(&s.gripper, "--gripper", name)?)?),
         "record" => Box::new(Recorder::create(need(&s.output, "--output", name)?, s.dataflow.as_deref())?),
         other => eyre::bail!("unknown node `{other}` (this binary provides {})", NODES.join(", ")),
     })

@@ -6,6 +6,7 @@
 //! in `ARCHITECTURE.md`.
 
 pub mod camera;
+pub mod cell;
 pub mod join;
 pub mod launch;
 pub mod message;
@@ -37,6 +38,10 @@ pub trait Stage {
     fn finished(&self) -> bool {
         false
     }
+
+    /// Called once when the dataflow stops, before the node exits (the executive halts its tree,
+    /// the robot stops the arm); what it queues is still sent.
+    fn on_stop(&mut self, _out: &mut Outbox) {}
 }
 
 /// Runs `stage` on the node's events until the dataflow stops, sending whatever it produces.
@@ -61,7 +66,17 @@ pub fn run_stage(mut stage: Box<dyn Stage>, mut node: DoraNode, mut events: Even
                     break;
                 }
             }
-            Event::Stop(_) => stopping = true,
+            Event::Stop(_) if !stopping => {
+                stopping = true;
+                stage.on_stop(&mut out);
+                for (output, params, payload) in out.drain() {
+                    // The daemon may already refuse outputs while stopping; that is not an error.
+                    if let Err(e) = send(&mut node, output, params, payload) {
+                        eprintln!("warning: {} while stopping: {e:#}", node.id());
+                    }
+                }
+            }
+            Event::Stop(_) => {}
             _ if stage.finished() => {
                 linger(&mut events);
                 break;

@@ -9,7 +9,8 @@ use garmentflow_nodes::{run_node, NodeSettings};
 /// Arguments of `garmentflow node`.
 #[derive(Args)]
 pub struct NodeArgs {
-    /// The node: camera, segmenter, clusterer, skeletoniser, surface-variation, pose, record or replay.
+    /// The node: camera, segmenter, clusterer, skeletoniser, surface-variation, pose, executive,
+    /// robot, gripper, record or replay.
     name: String,
     /// Region profile (config/regions/<region>.yaml).
     #[arg(long, env = "GARMENTFLOW_PROFILE")]
@@ -44,6 +45,15 @@ pub struct NodeArgs {
     /// replay: timing scale, 1.0 = as recorded, 0.5 = half speed.
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
+    /// executive: its configuration (config/executive.yaml), which names the tree.
+    #[arg(long, env = "GARMENTFLOW_EXECUTIVE")]
+    executive: Option<PathBuf>,
+    /// robot: the arm's controller (config/robot.yaml).
+    #[arg(long, env = "GARMENTFLOW_ROBOT")]
+    robot: Option<PathBuf>,
+    /// gripper: the gripper's serial line (config/gripper.yaml).
+    #[arg(long, env = "GARMENTFLOW_GRIPPER")]
+    gripper: Option<PathBuf>,
 }
 
 /// Runs the node; configuration errors exit 1 with one line.
@@ -60,6 +70,9 @@ pub fn run(args: &NodeArgs) -> ExitCode {
         source: args.source.clone(),
         fast: args.fast,
         speed: args.speed,
+        executive: args.executive.clone(),
+        robot: args.robot.clone(),
+        gripper: args.gripper.clone(),
     };
     match run_node(&args.name, &settings) {
         Ok(()) => ExitCode::SUCCESS,
