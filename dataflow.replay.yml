@@ -1,6 +1,7 @@
-# dataflow.yml with a recorded camera: the replay node plays tests/recordings/scenes once
-# (`dora run dataflow.replay.yml`). Apart from the camera node and the camera model of the
-# recording, it must stay identical to dataflow.yml (tests/dataflows.rs checks this).
+# The perception part of dataflow.yml with a recorded camera: the replay node plays
+# tests/recordings/scenes once (`dora run dataflow.replay.yml`). Apart from the camera node and
+# the camera model of the recording, its nodes must stay identical to dataflow.yml's
+# (tests/dataflows.rs checks this); the executive, robot and gripper need a cell and are left out.
 nodes:
   - id: camera
     build: cargo build --release -p garmentflow

@@ -4,8 +4,10 @@
 # The camera is a real RealSense D435i through the `dora-pyrealsense` hub node
 # (`pip install dora-pyrealsense`; it aligns depth to colour). The region profile and the camera
 # model are chosen once, in the `&cell` environment below, and shared by every node.
-# The executive, robot and gripper nodes join with the executive issue; `dataflow.replay.yml` is
-# this graph with a recorded camera in place of the live one.
+# The executive runs the behaviour tree (config/executive.yaml names it); the robot node drives
+# the UR arm over URScript + RTDE (config/robot.yaml), the gripper node the stepper gripper over
+# its serial line (config/gripper.yaml). `dataflow.replay.yml` is the perception part of this
+# graph with a recorded camera in place of the live one.
 nodes:
   - id: camera
     build: pip install dora-pyrealsense
@@ -81,3 +83,40 @@ nodes:
       grasp_region: {source: surface-variation/grasp_region, queue_size: 2}
     outputs:
       - grasp_pose
+
+  - id: executive
+    path: target/release/garmentflow
+    args: node executive
+    env:
+      GARMENTFLOW_EXECUTIVE: config/executive.yaml
+    inputs:
+      tick: dora/timer/millis/50      # config/executive.yaml: tick_hz 20
+      grasp_pose: {source: pose/grasp_pose, queue_size: 1}
+      robot_state: {source: robot/state, queue_size: 1}
+      gripper_state: {source: gripper/state, queue_size: 1}
+    outputs:
+      - robot_command
+      - gripper_command
+      - status
+
+  - id: robot
+    path: target/release/garmentflow
+    args: node robot
+    env:
+      GARMENTFLOW_ROBOT: config/robot.yaml
+    inputs:
+      tick: dora/timer/millis/20
+      command: {source: executive/robot_command, queue_size: 16}
+    outputs:
+      - state
+
+  - id: gripper
+    path: target/release/garmentflow
+    args: node gripper
+    env:
+      GARMENTFLOW_GRIPPER: config/gripper.yaml
+    inputs:
+      tick: dora/timer/millis/50
+      command: {source: executive/gripper_command, queue_size: 16}
+    outputs:
+      - state

@@ -1,5 +1,5 @@
 //! The dataflow files: every garmentflow node is one this binary provides, wired with exactly
-//! its ports, and the replay dataflow is the hardware one with a recorded camera.
+//! its ports, and the replay dataflow is the hardware one's perception part with a recorded camera.
 
 use std::path::Path;
 
@@ -55,11 +55,16 @@ fn comparable(node: &Value) -> Value {
     n
 }
 
+/// The nodes that act on the cell; a perception-only dataflow leaves them out.
+const ACTING: [&str; 3] = ["executive", "robot", "gripper"];
+
 #[test]
 fn replay_dataflow_equals_the_hardware_one_but_for_the_camera() {
     let (hw, replay) = (load("dataflow.yml"), load("dataflow.replay.yml"));
-    assert_eq!(hw.len(), replay.len());
-    for (a, b) in hw.iter().zip(&replay) {
+    let perception: Vec<&Value> = hw.iter().filter(|n| !ACTING.contains(&n["id"].as_str().unwrap_or(""))).collect();
+    assert_eq!(hw.len(), perception.len() + ACTING.len(), "dataflow.yml has every acting node");
+    assert_eq!(perception.len(), replay.len());
+    for (a, b) in perception.into_iter().zip(&replay) {
         assert_eq!(a["id"], b["id"]);
         if a["id"].as_str() == Some("camera") {
             // Same ports: a recording stands in for the live camera.

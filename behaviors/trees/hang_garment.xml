@@ -33,7 +33,7 @@
       <MoveJoint name="PreGrasp" target="{pre_grasp}" speed="{joint_speed}"/>
       <MoveLinear name="Insert" target="{grasp}" speed="{insert_speed}"/>
       <CloseGripper name="Grasp"/>
-      <Translate name="LiftPose" pose="{grasp}" z="{lift_height}" out="{lifted}"/>
+      <Translate name="LiftPose" pose="{grasp}" z="{lift_height}" point_down="true" out="{lifted}"/>
       <MoveLinear name="Lift" target="{lifted}" speed="{carry_speed}"/>
       <Sequence name="LiftCheck">
         <IsHolding name="GripperHolds"/>
@@ -47,7 +47,11 @@
       <OpenGripper name="OpenToRetry"/>
       <CurrentPose name="Here" pose="{here}"/>
       <Translate name="AboveHere" pose="{here}" z="0.1" out="{above}"/>
-      <MoveLinear name="BackOff" target="{above}" speed="{carry_speed}"/>
+      <!-- Clears the garment when the arm is low; near the top of its reach (after a lift) the
+           back-off may be unreachable and is skipped. The move home is checked on its own. -->
+      <ForceSuccess name="BackOffIfReachable">
+        <MoveLinear name="BackOff" target="{above}" speed="{carry_speed}"/>
+      </ForceSuccess>
       <MoveToJoints name="RetreatHome" joints="{home}" speed="{joint_speed}"/>
     </Sequence>
   </BehaviorTree>
@@ -116,6 +120,7 @@
       <input_port name="x" type="double" default="0">metres along the base X</input_port>
       <input_port name="y" type="double" default="0">metres along the base Y</input_port>
       <input_port name="z" type="double" default="0">metres along the base Z</input_port>
+      <input_port name="point_down" type="bool" default="false">also turn the tool to point straight down, keeping its heading</input_port>
       <output_port name="out" type="Pose">the moved pose</output_port>
     </Action>
     <Action ID="WaitForGrasp">

@@ -28,6 +28,8 @@ enum Command {
     Replay(commands::recording::ReplayArgs),
     /// Check behaviour-tree files and print the node palette for Groot2.
     Tree(commands::tree::TreeArgs),
+    /// Run a protocol peer (UR controller, gripper firmware) to try the drivers without hardware.
+    Peer(commands::peer::PeerArgs),
 }
 
 fn main() -> ExitCode {
@@ -45,5 +47,6 @@ fn main() -> ExitCode {
         Command::Record(args) => commands::recording::record(&args),
         Command::Replay(args) => commands::recording::replay(&args),
         Command::Tree(args) => commands::tree::run(&args),
+        Command::Peer(args) => commands::peer::run(&args),
     }
 }

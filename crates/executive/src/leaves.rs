@@ -54,6 +54,8 @@ pub fn registry() -> Registry<Cell> {
             PortSpec::input::<f64>("x", "metres along the base X").with_default("0"),
             PortSpec::input::<f64>("y", "metres along the base Y").with_default("0"),
             PortSpec::input::<f64>("z", "metres along the base Z").with_default("0"),
+            PortSpec::input::<bool>("point_down", "also turn the tool to point straight down, keeping its heading")
+                .with_default("false"),
             PortSpec::output::<Target>("out", "the moved pose"),
         ],
         || Translate,
@@ -214,8 +216,22 @@ impl Leaf<Cell> for Translate {
         let Target(mut pose) = input!(ctx, Target, "pose");
         let shift = Vector3::new(input!(ctx, f64, "x"), input!(ctx, f64, "y"), input!(ctx, f64, "z"));
         pose.translation.vector += shift;
+        if input!(ctx, bool, "point_down") {
+            pose.rotation = pointing_down(&pose.rotation);
+        }
         ctx.output("out", Target(pose)).map_or_else(|e| ctx.fail(e), |_| Status::Success)
     }
+}
+
+/// The tool orientation pointing straight down (Z = −Z of the base) whose closing axis X keeps
+/// the heading of `r`'s X in the table plane (or of its Y when X is vertical).
+fn pointing_down(r: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+    let (x, y) = (r * Vector3::x(), r * Vector3::y());
+    let heading =
+        if x.xy().norm() > 1e-6 { x.xy() } else { y.xy().yx().component_mul(&nalgebra::Vector2::new(1.0, -1.0)) };
+    let yaw = heading.y.atan2(heading.x);
+    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw)
+        * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
 }
 
 /// Where a motion leaf goes.

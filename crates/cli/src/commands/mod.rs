@@ -2,5 +2,6 @@
 
 pub mod grasp;
 pub mod node;
+pub mod peer;
 pub mod recording;
 pub mod tree;
