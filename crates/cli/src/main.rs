@@ -30,6 +30,8 @@ enum Command {
     Tree(commands::tree::TreeArgs),
     /// Run a protocol peer (UR controller, gripper firmware) to try the drivers without hardware.
     Peer(commands::peer::PeerArgs),
+    /// Per-output latencies of a recorded run, measured from the camera's frames.
+    Latency(commands::latency::LatencyArgs),
 }
 
 fn main() -> ExitCode {
@@ -48,5 +50,6 @@ fn main() -> ExitCode {
         Command::Replay(args) => commands::recording::replay(&args),
         Command::Tree(args) => commands::tree::run(&args),
         Command::Peer(args) => commands::peer::run(&args),
+        Command::Latency(args) => commands::latency::run(&args),
     }
 }

@@ -8,6 +8,7 @@
 pub mod camera;
 pub mod cell;
 pub mod join;
+pub mod latency;
 pub mod launch;
 pub mod message;
 pub mod pipeline;
