@@ -32,6 +32,8 @@ enum Command {
     Peer(commands::peer::PeerArgs),
     /// Per-output latencies of a recorded run, measured from the camera's frames.
     Latency(commands::latency::LatencyArgs),
+    /// Make a segmentation dataset from RGB-D recordings of garments with a painted region.
+    Label(commands::label::LabelArgs),
 }
 
 fn main() -> ExitCode {
@@ -51,5 +53,6 @@ fn main() -> ExitCode {
         Command::Tree(args) => commands::tree::run(&args),
         Command::Peer(args) => commands::peer::run(&args),
         Command::Latency(args) => commands::latency::run(&args),
+        Command::Label(args) => commands::label::run(&args),
     }
 }

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod grasp;
+pub mod label;
 pub mod latency;
 pub mod node;
 pub mod peer;
