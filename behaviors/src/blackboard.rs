@@ -105,11 +105,4 @@ impl Blackboard {
             }
         }
     }
-
-    /// Removes every entry (scopes stay), for a fresh run of the tree.
-    pub fn clear(&mut self) {
-        for s in &mut self.scopes {
-            s.entries.clear();
-        }
-    }
 }

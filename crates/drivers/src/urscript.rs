@@ -1,6 +1,6 @@
 //! URScript programs the driver sends to port 30002/30003. Each motion program first writes its
 //! command id to `output_int_register_0` and raises `output_bit_register_64`, and lowers the bit
-//! when the motion is done, so the RTDE stream tells the executive which command runs and when
+//! when the motion is done (the bit rises first), so the RTDE stream tells the executive which command runs and when
 //! it ends (URScript itself has no acknowledgement). A new program replaces a running one.
 
 /// The integer register that carries the running command's id.
@@ -23,9 +23,11 @@ fn speeds(a: f64, v: f64) -> Result<(), String> {
     }
 }
 
+/// The busy bit goes up before the id changes, so no sample shows the new id as finished; the
+/// TCP is the flange, because every target the executive checked is a flange pose.
 fn motion_program(id: u32, motion: &str) -> String {
     format!(
-        "def garmentflow_motion():\n  write_output_integer_register(0, {id})\n  write_output_boolean_register(64, True)\n  {motion}\n  write_output_boolean_register(64, False)\nend\n"
+        "def garmentflow_motion():\n  set_tcp(p[0, 0, 0, 0, 0, 0])\n  write_output_boolean_register(64, True)\n  write_output_integer_register(0, {id})\n  {motion}\n  write_output_boolean_register(64, False)\nend\n"
     )
 }
 
@@ -54,7 +56,9 @@ mod tests {
     #[test]
     fn programs_carry_the_id_and_the_busy_flag() {
         let s = movej(7, &[0.0, -1.5, 1.5, -1.5, -1.5, 0.0], 1.0, 0.5).unwrap();
-        assert!(s.starts_with("def garmentflow_motion():\n  write_output_integer_register(0, 7)\n"));
+        assert!(s.starts_with(
+            "def garmentflow_motion():\n  set_tcp(p[0, 0, 0, 0, 0, 0])\n  write_output_boolean_register(64, True)\n  write_output_integer_register(0, 7)\n"
+        ));
         assert!(s.contains(
             "movej([0.000000, -1.500000, 1.500000, -1.500000, -1.500000, 0.000000], a=1.000000, v=0.500000)"
         ));

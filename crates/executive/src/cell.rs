@@ -33,6 +33,8 @@ pub struct RobotState {
     pub command_id: u64,
     /// A protective stop, an emergency stop or a lost connection.
     pub fault: Option<String>,
+    /// The last motion command the driver refused, and why (not a fault: the arm can move).
+    pub refused: Option<(u64, String)>,
 }
 
 /// The gripper as its driver reports it.
@@ -210,6 +212,13 @@ impl Cell {
         self.sent += 1;
         self.outbox.push(Command::Gripper(GripperCommand { id: self.sent, width, force }));
         Ok(self.sent)
+    }
+
+    /// Continues the command numbering after the ids the devices report, so that ids of a
+    /// previous run still held by the controller or the firmware never pass for this run's.
+    pub fn continue_command_ids(&mut self) {
+        let seen = [self.robot.as_ref().map(|r| r.command_id), self.gripper.as_ref().map(|g| g.command_id)];
+        self.sent = seen.into_iter().flatten().fold(self.sent, u64::max);
     }
 
     /// Queues a stop of the arm.

@@ -97,8 +97,11 @@ impl Executive {
     /// One tick at `now`. The task waits until the cell is ready, then runs; a finished task is
     /// not restarted.
     pub fn tick(&mut self, now: Duration) -> Phase {
-        if self.phase == Phase::Waiting && !self.cell_ready() {
-            return self.phase;
+        if self.phase == Phase::Waiting {
+            if !self.cell_ready() {
+                return self.phase;
+            }
+            self.cell.continue_command_ids();
         }
         if matches!(self.phase, Phase::Waiting | Phase::Running) {
             self.phase = match self.tree.tick(&mut self.cell, now) {

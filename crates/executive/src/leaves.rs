@@ -347,6 +347,9 @@ impl Leaf<Cell> for Motion {
         if let Some(fault) = robot.fault {
             return ctx.fail(format!("robot fault: {fault}"));
         }
+        if let Some((id, reason)) = robot.refused.filter(|(id, _)| *id == self.id) {
+            return ctx.fail(format!("the robot refused motion {id}: {reason}"));
+        }
         if robot.command_id >= self.id && !robot.busy {
             let off = garmentflow_motion::ur::max_step(&robot.joints, &self.end);
             return if off <= ctx.world.config.joint_tolerance {

@@ -136,6 +136,7 @@ impl ScriptedCell {
             busy: !self.path.is_empty(),
             command_id: self.motion_id,
             fault: None,
+            refused: None,
         });
         exec.cell.set_gripper(GripperState {
             width: self.width,
@@ -350,11 +351,60 @@ fn the_task_waits_for_a_healthy_cell_before_it_starts() {
         busy: false,
         command_id: 0,
         fault: Some("no RTDE data yet".into()),
+        refused: None,
     });
     exec.cell.set_gripper(GripperState { width: 0.085, busy: false, command_id: 0, fault: None });
     assert_eq!(exec.tick(TICK), Phase::Waiting, "the arm reports a fault");
     assert!(exec.cell.take_commands().is_empty());
-    exec.cell.set_robot(RobotState { joints: config.home, busy: false, command_id: 0, fault: None });
+    exec.cell.set_robot(RobotState { joints: config.home, busy: false, command_id: 0, fault: None, refused: None });
     assert_eq!(exec.tick(TICK * 2), Phase::Running);
     assert!(matches!(exec.cell.take_commands()[..], [Command::Gripper(_)]), "at home already: only the gripper opens");
+}
+
+#[test]
+fn command_ids_continue_after_those_the_devices_still_hold() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    // A previous run left id 41 in the controller and 40 in the gripper firmware.
+    exec.cell.set_robot(RobotState { joints: config.home, busy: false, command_id: 41, fault: None, refused: None });
+    exec.cell.set_gripper(GripperState { width: 0.085, busy: false, command_id: 40, fault: None });
+    exec.tick(Duration::ZERO);
+    match &exec.cell.take_commands()[..] {
+        [Command::Gripper(g)] => assert_eq!(g.id, 42),
+        other => panic!("{other:?}"),
+    }
+    // The stale gripper id does not finish the new command.
+    exec.tick(TICK);
+    assert_eq!(exec.status().active, ["OpenToStart"]);
+}
+
+#[test]
+fn a_refused_motion_fails_its_leaf_with_the_robot_s_reason() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    let mut now = Duration::ZERO;
+    while !exec.status().active.iter().any(|a| a == "PreGrasp") {
+        cell.step(&mut exec);
+        exec.tick(now);
+        now += TICK;
+    }
+    let Some(Command::Motion(m)) = exec.cell.take_commands().into_iter().find(|c| matches!(c, Command::Motion(_)))
+    else {
+        panic!("no motion")
+    };
+    let state = RobotState {
+        joints: config.home,
+        busy: false,
+        command_id: m.id - 1,
+        fault: None,
+        refused: Some((m.id, "too fast".into())),
+    };
+    exec.cell.set_robot(state);
+    exec.tick(now);
+    let failure = exec.status().last_failure.unwrap();
+    assert_eq!(
+        (failure.node.as_str(), failure.reason.as_str()),
+        ("PreGrasp", format!("the robot refused motion {}: too fast", m.id).as_str())
+    );
 }

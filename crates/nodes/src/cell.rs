@@ -4,7 +4,7 @@
 //! | message | payload | metadata |
 //! |---|---|---|
 //! | `robot_command` | Float64 joint waypoints, 6 per row | `command_id`, `kind` (`joint` / `linear` / `stop`), `duration` (s), `flange` (`[x, y, z, rx, ry, rz]`) |
-//! | `robot_state` | Float64 `[q1 … q6]` | `command_id`, `busy`, `fault` (empty: none) |
+//! | `robot_state` | Float64 `[q1 … q6]` | `command_id`, `busy`, `fault` (empty: none), `refused_id` / `refused` (the last refused motion, 0 / empty: none) |
 //! | `gripper_command` | Float64 `[width m, force N]` | `command_id` |
 //! | `gripper_state` | Float64 `[width m]` | `command_id`, `busy`, `fault` |
 //! | `status` | UInt8, empty | `phase`, `active` (list), `attempt`, `last_failure`, `failed_node` |
@@ -20,7 +20,7 @@ use garmentflow_executive::{
     Command, Executive, ExecutiveConfig, GripperCommand, GripperState, MotionCommand, MoveKind, Perception, RobotState,
 };
 use garmentflow_motion::ur::max_step;
-use garmentflow_motion::Joints;
+use garmentflow_motion::{joint_interpolation, Joints};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 
 use crate::message::{frame_id, no_grasp, string, Outbox, Payload};
@@ -180,7 +180,14 @@ impl Stage for ExecutiveNode {
                 let v = floats(data, "robot_state")?;
                 let joints: Joints =
                     v.try_into().map_err(|_| eyre::eyre!("robot_state has {} numbers, not 6", v.len()))?;
-                cell.set_robot(RobotState { joints, busy: flag(m, "busy"), command_id: id_of(m)?, fault: fault_of(m) });
+                let refused = match (m.get("refused_id"), string(m, "refused")) {
+                    (Some(Parameter::Integer(id)), Some(reason)) if *id > 0 && !reason.is_empty() => {
+                        Some((*id as u64, reason))
+                    }
+                    _ => None,
+                };
+                let (busy, command_id, fault) = (flag(m, "busy"), id_of(m)?, fault_of(m));
+                cell.set_robot(RobotState { joints, busy, command_id, fault, refused });
             }
             "gripper_state" => {
                 let v = floats(data, "gripper_state")?;
@@ -200,17 +207,24 @@ impl Stage for ExecutiveNode {
     }
 }
 
-/// How often a lost device is tried again.
+/// How often a lost device is tried again, and how long a silent one is waited for.
 const RECONNECT: Duration = Duration::from_secs(1);
+
+/// Joint waypoints are checked at least this finely by the robot node, radians.
+const CHECK_STEP: f64 = 0.05;
 
 /// The robot node: commands in (checked against the envelope once more), state out on `tick`.
 pub struct RobotNode {
     settings: RobotSettings,
     driver: Option<UrDriver>,
     last_try: Option<Instant>,
+    /// When the driver last gave a good state.
+    last_good: Instant,
     joints: Joints,
-    /// A refusal or driver error to report with the next states, until the next good command.
+    /// A connection problem, reported as the state's fault until it is resolved.
     problem: Option<String>,
+    /// The last refused motion and why, until the next accepted one (not a fault).
+    refused: Option<(u64, String)>,
     accepted: u64,
 }
 
@@ -218,7 +232,16 @@ impl RobotNode {
     /// Reads `config/robot.yaml` and connects (a failed connection is retried on ticks).
     pub fn open(config: &Path) -> eyre::Result<Self> {
         let settings = RobotSettings::from_file(config).map_err(|e| eyre::eyre!("{e}"))?;
-        let mut node = Self { settings, driver: None, last_try: None, joints: [0.0; 6], problem: None, accepted: 0 };
+        let mut node = Self {
+            settings,
+            driver: None,
+            last_try: None,
+            last_good: Instant::now(),
+            joints: [0.0; 6],
+            problem: None,
+            refused: None,
+            accepted: 0,
+        };
         node.connect();
         Ok(node)
     }
@@ -229,29 +252,60 @@ impl RobotNode {
             Ok(d) => {
                 self.driver = Some(d);
                 self.problem = None;
+                self.last_good = Instant::now();
             }
             Err(e) => self.problem = Some(e.to_string()),
         }
     }
 
-    fn execute(&mut self, command: Command) -> Result<(), String> {
-        let driver = self.driver.as_mut().ok_or("not connected")?;
+    /// Why motion `m` must not be sent, if it must not: it does not start at the arm, leaves the
+    /// envelope anywhere along its joint path (checked every `CHECK_STEP`), is too fast, or its
+    /// flange target is not where its last waypoint puts the flange.
+    fn check(&self, m: &MotionCommand, state: &garmentflow_drivers::UrState) -> Result<(), String> {
         let s = &self.settings;
+        if let Some(fault) = state.fault() {
+            return Err(format!("the arm reports {fault}"));
+        }
+        let (first, last) = (m.waypoints[0], *m.waypoints.last().unwrap_or(&m.waypoints[0]));
+        let off = max_step(&first, &state.joints);
+        if off > 0.05 {
+            return Err(format!("it starts {off:.3} rad from the arm"));
+        }
+        s.envelope.check_path(&s.model, &m.waypoints, m.duration).map_err(|r| r.to_string())?;
+        for w in m.waypoints.windows(2) {
+            for q in joint_interpolation(&w[0], &w[1], CHECK_STEP) {
+                s.envelope.check_joints(&s.model, &q).map_err(|r| format!("between waypoints: {r}"))?;
+            }
+        }
+        let end = s.model.forward(&last);
+        let gap =
+            (end.translation.vector - m.flange.translation.vector).norm() + end.rotation.angle_to(&m.flange.rotation);
+        if gap > 1e-6 {
+            return Err(format!("its flange target is {gap:.2e} away from its last waypoint"));
+        }
+        Ok(())
+    }
+
+    /// Sends a command; a refused motion is recorded in `self.refused`.
+    fn execute(&mut self, command: Command) -> Result<(), String> {
+        let driver = self.driver.as_ref().ok_or("not connected")?;
         match command {
-            Command::Stop => driver.stop(s.stop_deceleration).map_err(|e| e.to_string()),
+            Command::Stop => {
+                let a = self.settings.stop_deceleration;
+                self.driver.as_mut().map_or(Ok(()), |d| d.stop(a)).map_err(|e| e.to_string())
+            }
             Command::Gripper(_) => Err("a gripper command reached the robot".into()),
             Command::Motion(m) => {
                 let state = driver.state().map_err(|e| e.to_string())?;
-                let (first, last) = (m.waypoints[0], *m.waypoints.last().unwrap_or(&m.waypoints[0]));
-                let off = max_step(&first, &state.joints);
-                if off > 0.05 {
-                    return Err(format!("command {} starts {off:.3} rad from the arm", m.id));
+                if let Err(reason) = self.check(&m, &state) {
+                    self.refused = Some((m.id, reason.clone()));
+                    return Err(format!("command {} refused: {reason}", m.id));
                 }
-                s.envelope
-                    .check_path(&s.model, &m.waypoints, m.duration)
-                    .map_err(|r| format!("command {} refused: {r}", m.id))?;
+                let s = &self.settings;
                 let id = u32::try_from(m.id).map_err(|_| "command id beyond u32")?;
+                let (first, last) = (m.waypoints[0], *m.waypoints.last().unwrap_or(&m.waypoints[0]));
                 let seconds = m.duration.max(1e-3);
+                let driver = self.driver.as_mut().ok_or("not connected")?;
                 match m.kind {
                     MoveKind::Joint => {
                         let v = max_step(&first, &last) / seconds;
@@ -265,9 +319,18 @@ impl RobotNode {
                 }
                 .map_err(|e| e.to_string())?;
                 self.accepted = m.id;
+                self.refused = None;
                 Ok(())
             }
         }
+    }
+
+    fn state_message(&self, command_id: u64, busy: bool, fault: &Option<String>) -> MetadataParameters {
+        let mut m = state_metadata(command_id, busy, fault);
+        let (id, reason) = self.refused.clone().unwrap_or_default();
+        m.insert("refused_id".into(), Parameter::Integer(id as i64));
+        m.insert("refused".into(), Parameter::String(reason));
+        m
     }
 }
 
@@ -276,14 +339,8 @@ impl Stage for RobotNode {
         match id {
             "command" => {
                 let command = parse_robot_command(m, data)?;
-                let is_motion = matches!(command, Command::Motion(_));
-                match self.execute(command) {
-                    Ok(()) if is_motion => self.problem = None,
-                    Ok(()) => {}
-                    Err(e) => {
-                        eprintln!("warning: robot: {e}");
-                        self.problem = Some(e);
-                    }
+                if let Err(e) = self.execute(command) {
+                    eprintln!("warning: robot: {e}");
                 }
             }
             "tick" => {
@@ -291,12 +348,16 @@ impl Stage for RobotNode {
                 let (busy, command_id, fault) = match state {
                     Some(Ok(s)) => {
                         self.joints = s.joints;
-                        let id = u64::try_from(s.command_id).unwrap_or(0);
-                        (s.busy, id, s.fault().or_else(|| self.problem.clone()))
+                        self.last_good = Instant::now();
+                        (s.busy, u64::try_from(s.command_id).unwrap_or(0), s.fault())
                     }
                     Some(Err(e)) => {
-                        if matches!(e, DriverError::Disconnected(_)) {
+                        // A lost or garbled stream, or one silent for long (a half-open connection):
+                        // connect again.
+                        let lost = matches!(e, DriverError::Disconnected(_) | DriverError::Protocol(_));
+                        if lost || self.last_good.elapsed() > RECONNECT {
                             self.driver = None;
+                            self.problem = Some(e.to_string());
                         }
                         (false, self.accepted, Some(e.to_string()))
                     }
@@ -307,7 +368,7 @@ impl Stage for RobotNode {
                         (false, self.accepted, Some(self.problem.clone().unwrap_or_else(|| "not connected".into())))
                     }
                 };
-                out.send("state", state_metadata(command_id, busy, &fault), Payload::F64(self.joints.to_vec()));
+                out.send("state", self.state_message(command_id, busy, &fault), Payload::F64(self.joints.to_vec()));
             }
             other => eyre::bail!("unexpected input `{other}`"),
         }

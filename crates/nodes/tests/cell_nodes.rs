@@ -151,6 +151,7 @@ fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
 
 #[test]
 fn the_robot_node_refuses_a_command_outside_the_envelope_and_says_so() {
+    // (The refusal is reported beside the state, not as a fault: the arm can still move.)
     let config = garmentflow_executive::ExecutiveConfig::from_yaml_file(&repo().join("config/executive.yaml")).unwrap();
     let ur = UrPeer::start(UrModel::UR5, config.home).unwrap();
     let gripper = GripperPeer::start(None).unwrap();
@@ -168,8 +169,10 @@ fn the_robot_node_refuses_a_command_outside_the_envelope_and_says_so() {
     let path: Vec<f64> = config.home.iter().chain(low.iter()).copied().collect();
     feed(robot.as_mut(), "command", m, path.into_arrow());
     let state = feed(robot.as_mut(), "tick", tick().0, tick().1);
-    let Some(Parameter::String(fault)) = state[0].1.get("fault") else { panic!("no fault") };
-    assert!(fault.starts_with("command 9 refused: "), "{fault}");
+    assert_eq!(state[0].1.get("refused_id"), Some(&Parameter::Integer(9)));
+    let Some(Parameter::String(reason)) = state[0].1.get("refused") else { panic!("no refusal") };
+    assert!(!reason.is_empty());
+    assert_eq!(state[0].1.get("fault"), Some(&Parameter::String(String::new())), "a refusal is not a fault");
     thread::sleep(Duration::from_millis(50));
     assert!(ur.programs().is_empty(), "nothing reached the controller");
     std::fs::remove_dir_all(dir).unwrap();

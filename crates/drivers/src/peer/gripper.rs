@@ -144,7 +144,12 @@ impl GripperPeer {
                 // The slave side may not be open yet (or was closed): poll reports a hang-up then.
                 match wait_readable(file, Duration::from_millis(5)) {
                     Ok(true) => {}
-                    Ok(false) => continue,
+                    Ok(false) => {
+                        // Let `hang_up` take the lock (std's mutex is not fair).
+                        drop(guard);
+                        thread::sleep(Duration::from_millis(1));
+                        continue;
+                    }
                     Err(_) => {
                         drop(guard);
                         thread::sleep(Duration::from_millis(5));

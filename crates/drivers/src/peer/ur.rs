@@ -179,6 +179,11 @@ fn parse_program(text: &str) -> Result<Vec<Op>, String> {
             let (list, rest) = args.strip_prefix("p[").and_then(|a| a.split_once(']')).ok_or("movel needs p[...]")?;
             let pose: [f64; 6] = numbers(list)?.try_into().map_err(|_| "movel needs a 6-pose")?;
             ops.push(Op::MoveL { pose, v: keyword(rest, "v")? });
+        } else if let Some(args) = call("set_tcp") {
+            // The driver's programs set the TCP to the flange; nothing else is supported here.
+            if numbers(args.trim_start_matches("p[").trim_end_matches(']'))?.iter().any(|&x| x != 0.0) {
+                return Err("only a zero TCP offset is supported".into());
+            }
         } else if call("stopj").is_some() {
             ops.push(Op::Stop);
         } else {
@@ -479,8 +484,8 @@ mod tests {
     fn programs_parse_into_ops_and_unknown_statements_are_errors() {
         let text = crate::urscript::movej(3, &[0.0, -1.5, 1.5, -1.5, -1.5, 0.0], 1.0, 0.5).unwrap();
         let ops = parse_program(&text).unwrap();
-        assert_eq!(ops[0], Op::SetInt(0, 3));
-        assert_eq!(ops[1], Op::SetBool(64, true));
+        assert_eq!(ops[0], Op::SetBool(64, true));
+        assert_eq!(ops[1], Op::SetInt(0, 3));
         assert_eq!(ops[2], Op::MoveJ { q: [0.0, -1.5, 1.5, -1.5, -1.5, 0.0], v: 0.5 });
         assert_eq!(ops[3], Op::SetBool(64, false));
         assert_eq!(parse_program(&crate::urscript::stopj(2.0)).unwrap()[0], Op::Stop);
