@@ -1,10 +1,12 @@
 //! Segmenter operator core: turns a depth frame into a binary mask of the garment region.
 //!
-//! The learned segmenter (U-Net through ONNX Runtime) implements [`Segmenter`] in its own issue;
-//! this crate defines the interface and the mask-file source used when masks come from elsewhere
-//! (labelling, recordings, tests).
+//! Segmenters: [`MaskFile`] (precomputed masks: labelling, recordings, tests), HSV thresholding
+//! of a painted tag, and — with the `onnx` feature — [`onnx::OnnxSegmenter`], the learned U-Net run
+//! with ONNX Runtime.
 
 mod hsv;
+#[cfg(feature = "onnx")]
+pub mod onnx;
 
 use std::path::{Path, PathBuf};
 

@@ -1,0 +1,172 @@
+//! The learned segmenter end to end, with the real tools: recordings → `garmentflow label` →
+//! PyTorch training (a few steps, `training/`) → ONNX export → the Rust `OnnxSegmenter` through
+//! ONNX Runtime. Rust's preprocessing must equal the training's bit for bit and its logits must
+//! match Python's onnxruntime within 1e-4.
+//!
+//! Needs the training venv and the ONNX Runtime library: `./run test` sets `GARMENTFLOW_PYTHON`
+//! and `ORT_DYLIB_PATH` (see `training/README.md`).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use garmentflow_segmenter::onnx::{preprocess, OnnxSegmenter};
+use garmentflow_segmenter::Segmenter;
+use garmentflow_types::png_io::write_gray16;
+use garmentflow_types::DepthImage;
+
+const W: u32 = 64;
+const H: u32 = 48;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+fn python() -> PathBuf {
+    PathBuf::from(
+        std::env::var_os("GARMENTFLOW_PYTHON")
+            .expect("GARMENTFLOW_PYTHON is not set: run the tests with ./run test, which makes the training venv"),
+    )
+}
+
+fn run(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{cmd:?} failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Frame `k` of garment `g`: a table at 0.75 m, a garment at 0.72 m, its blue collar band 2 cm
+/// higher; RGB white with the band blue; some pixels without depth.
+fn frame(g: u32, k: u32) -> (Vec<u8>, Vec<u16>) {
+    let (top, left) = (6 + (3 * k + g) % 12, 5 + (5 * k + 2 * g) % 20);
+    let mut rgb = vec![255u8; (3 * W * H) as usize];
+    let mut depth = vec![750u16; (W * H) as usize];
+    for v in 0..H {
+        for u in 0..W {
+            let i = (v * W + u) as usize;
+            let garment = (top..top + 16).contains(&v) && (left..left + 24).contains(&u);
+            if garment {
+                depth[i] = 720;
+            }
+            if garment && v < top + 4 {
+                depth[i] = 700;
+                rgb[3 * i..3 * i + 3].copy_from_slice(&[30, 60, 200]);
+            }
+            if (u * 7 + v * 3 + k) % 97 == 0 {
+                depth[i] = 0;
+            }
+        }
+    }
+    (rgb, depth)
+}
+
+fn write_rgb(path: &Path, data: &[u8]) {
+    let file = std::fs::File::create(path).unwrap();
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), W, H);
+    enc.set_color(png::ColorType::Rgb);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.write_header().unwrap().write_image_data(data).unwrap();
+}
+
+fn f32s(path: &Path) -> Vec<f32> {
+    std::fs::read(path).unwrap().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect()
+}
+
+#[test]
+fn recordings_to_a_trained_model_used_from_rust() {
+    let dir = std::env::temp_dir().join(format!("gf-learned-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    for g in 0..3 {
+        let garment = dir.join(format!("rec/G{g}"));
+        std::fs::create_dir_all(garment.join("rgb")).unwrap();
+        std::fs::create_dir_all(garment.join("depth")).unwrap();
+        for k in 0..6 {
+            let (rgb, depth) = frame(g, k);
+            write_rgb(&garment.join(format!("rgb/{k:04}.png")), &rgb);
+            write_gray16(&garment.join(format!("depth/{k:04}.png")), W, H, &depth).unwrap();
+        }
+    }
+    let data = dir.join("data");
+    run(Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args([
+            "label",
+            dir.join("rec").to_str().unwrap(),
+            "-o",
+            data.to_str().unwrap(),
+            "--unseen",
+            "G2",
+            "--val-fraction",
+            "0.25",
+        ])
+        .current_dir(repo()));
+
+    let model_dir = dir.join("run");
+    let stdout = run(Command::new(python())
+        .args(["-m", "garmentflow_train.train", "--data", data.to_str().unwrap(), "--out", model_dir.to_str().unwrap()])
+        .args([
+            "--encoder",
+            "resnet18",
+            "--encoder-weights",
+            "none",
+            "--encoder-depth",
+            "3",
+            "--decoder-channels",
+            "32,16,8",
+        ])
+        .args(["--size", "32x64", "--epochs", "2", "--batch", "4", "--max-steps", "4", "--threads", "2"])
+        .current_dir(repo().join("training")));
+    assert!(stdout.contains("ONNX Runtime vs PyTorch max |diff|"), "{stdout}");
+    let model = model_dir.join("model.onnx");
+
+    // Python's preprocessing and onnxruntime logits on one depth frame, as raw f32 files.
+    let depth_png = data.join("depth/G2__0003.png");
+    let script = format!(
+        "import json, numpy as np, onnxruntime as ort\nfrom PIL import Image\nfrom garmentflow_train.preprocess import network_input\n\
+         cfg = json.load(open({cfg:?}))\nd = np.asarray(Image.open({png:?}), dtype=np.uint16)\nx = network_input(d, cfg)[None]\n\
+         x.astype('<f4').tofile({xin:?})\ns = ort.InferenceSession({model:?}, providers=['CPUExecutionProvider'])\n\
+         s.run(['logits'], {{'depth': x}})[0].astype('<f4').tofile({logits:?})\n",
+        cfg = model.with_extension("json").to_str().unwrap(),
+        png = depth_png.to_str().unwrap(),
+        xin = dir.join("input.f32").to_str().unwrap(),
+        model = model.to_str().unwrap(),
+        logits = dir.join("logits.f32").to_str().unwrap(),
+    );
+    run(Command::new(python()).args(["-c", &script]).current_dir(repo().join("training")));
+
+    let mut seg = OnnxSegmenter::open(&model, 2).unwrap_or_else(|e| panic!("{e}"));
+    let depth = garmentflow_camera::read_depth_png(&depth_png).unwrap();
+    let input = preprocess(&depth, seg.config());
+    assert_eq!(input, f32s(&dir.join("input.f32")), "preprocessing is the training's, bit for bit");
+    let logits = seg.logits(&depth).unwrap();
+    let reference = f32s(&dir.join("logits.f32"));
+    assert_eq!(logits.len(), reference.len());
+    let diff = logits.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(diff <= 1e-4, "Rust and Python onnxruntime logits differ by {diff}");
+    let mask = seg.segment(&depth).unwrap();
+    assert_eq!((mask.width, mask.height), (W, H), "the mask comes back at the camera's resolution");
+    let expected = logits.iter().filter(|&&l| l > 0.0).count();
+    assert_eq!(mask.count() > 0, expected > 0);
+
+    // A frame of another size is still answered at its own resolution.
+    let big = DepthImage::new(2 * W, 2 * H, vec![720; (4 * W * H) as usize]).unwrap();
+    assert_eq!(seg.segment(&big).unwrap().data.len(), (4 * W * H) as usize);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_missing_or_bad_sidecar_is_named() {
+    let dir = std::env::temp_dir().join(format!("gf-learned-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("m.onnx");
+    std::fs::write(&model, b"not a model").unwrap();
+    let err = OnnxSegmenter::open(&model, 1).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("m.json: cannot read the model's sidecar"), "{err}");
+    std::fs::write(dir.join("m.json"), "{\"format\": \"x\"}").unwrap();
+    let err = OnnxSegmenter::open(&model, 1).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("m.json:1:") && err.contains("bad sidecar"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

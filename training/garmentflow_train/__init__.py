@@ -1,0 +1,1 @@
+"""Training and export of garmentflow's region segmenter (paper Sec. III-A)."""
