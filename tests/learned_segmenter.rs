@@ -56,7 +56,7 @@ fn frame(g: u32, k: u32) -> (Vec<u8>, Vec<u16>) {
                 depth[i] = 700;
                 rgb[3 * i..3 * i + 3].copy_from_slice(&[30, 60, 200]);
             }
-            if (u * 7 + v * 3 + k) % 97 == 0 {
+            if (u * 7 + v * 3 + k).is_multiple_of(97) {
                 depth[i] = 0;
             }
         }

@@ -113,10 +113,8 @@ fn environment() -> Result<&'static ort::environment::Environment, String> {
 fn open_session(model: &Path, threads: usize) -> Result<Session, String> {
     let env = environment()?;
     let builder = Session::builder(env).map_err(|e| e.to_string())?;
-    let mut builder = builder
-        .with_optimization_level(GraphOptimizationLevel::Level3)
-        .and_then(|b| b.with_intra_threads(threads.max(1)))
-        .map_err(|e| e.to_string())?;
+    let builder = builder.with_optimization_level(GraphOptimizationLevel::Level3).map_err(|e| e.to_string())?;
+    let mut builder = builder.with_intra_threads(threads.max(1)).map_err(|e| e.to_string())?;
     builder.commit_from_file(model).map_err(|e| e.to_string())
 }
 
@@ -145,8 +143,8 @@ impl OnnxSegmenter {
         if config.input.height == 0
             || config.input.width == 0
             || config.input.channels == 0
-            || !(d.far > d.near)
-            || !(d.scale > 0.0)
+            || d.far.partial_cmp(&d.near) != Some(std::cmp::Ordering::Greater)
+            || d.scale.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
         {
             return Err(InputError::new(&sidecar, "input size must be positive and depth far > near, scale > 0"));
         }
