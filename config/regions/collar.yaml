@@ -5,7 +5,8 @@ region: collar
 
 segmenter:
   # hsv: threshold the RGB image by tag_colour (garments with a blue-painted collar, the paper's
-  # data set-up); mask-files: precomputed masks, `dir: <folder of <frame_id>.png>`.
+  # data set-up); mask-files: precomputed masks, `dir: <folder of <frame_id>.png>`;
+  # onnx: the learned U-Net from training/, `model: <file.onnx>` (its .json beside it), `threads: 2`.
   variant: hsv
 
 # OpenCV 8-bit HSV (H 0-179): the blue paint of the paper's collars.

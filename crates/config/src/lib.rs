@@ -43,6 +43,13 @@ pub enum SegmenterConfig {
     },
     /// Threshold the RGB image by the profile's `tag_colour` (garments with a painted region).
     Hsv,
+    /// The learned U-Net from `training/`: an ONNX model with its sidecar JSON beside it.
+    Onnx {
+        /// The `.onnx` file, resolved against the profile's folder when relative.
+        model: PathBuf,
+        /// ONNX Runtime intra-op threads.
+        threads: usize,
+    },
 }
 
 impl RegionProfile {
@@ -78,8 +85,19 @@ struct RawProfile {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields, tag = "variant", rename_all = "kebab-case")]
 enum RawSegmenter {
-    MaskFiles { dir: PathBuf },
+    MaskFiles {
+        dir: PathBuf,
+    },
     Hsv,
+    Onnx {
+        model: PathBuf,
+        #[serde(default = "default_threads")]
+        threads: usize,
+    },
+}
+
+fn default_threads() -> usize {
+    2
 }
 
 #[derive(Deserialize, Default)]
@@ -168,6 +186,14 @@ impl RawProfile {
                 SegmenterConfig::MaskFiles { dir: if dir.is_relative() { base.join(dir) } else { dir } }
             }
             RawSegmenter::Hsv => SegmenterConfig::Hsv,
+            RawSegmenter::Onnx { threads: 0, .. } => return Err(err("threads", "threads must be at least 1".into())),
+            RawSegmenter::Onnx { model, threads } => {
+                let model = if model.is_relative() { base.join(model) } else { model };
+                if !model.is_file() {
+                    return Err(err("model", format!("model {} does not exist", model.display())));
+                }
+                SegmenterConfig::Onnx { model, threads }
+            }
         };
         Ok(RegionProfile { region: self.region, segmenter, tag_colour, strategy, grasp })
     }
@@ -211,5 +237,24 @@ mod tests {
         let text = COLLAR.replace("  variant: hsv", "  variant: mask-files\n  dir: masks");
         let p = RegionProfile::from_yaml_str(&text, Path::new("/cell/config/regions/collar.yaml")).unwrap();
         assert_eq!(p.segmenter, SegmenterConfig::MaskFiles { dir: PathBuf::from("/cell/config/regions/masks") });
+    }
+
+    #[test]
+    fn the_onnx_variant_needs_an_existing_model_and_threads() {
+        let path = std::env::temp_dir().join(format!("gf-profile-onnx-{}.yaml", std::process::id()));
+        let model = path.with_extension("onnx");
+        std::fs::write(&model, b"x").unwrap();
+        let text = COLLAR.replace("  variant: hsv", &format!("  variant: onnx\n  model: {}", model.display()));
+        std::fs::write(&path, &text).unwrap();
+        let p = RegionProfile::from_file(&path).unwrap();
+        assert_eq!(p.segmenter, SegmenterConfig::Onnx { model: model.clone(), threads: 2 });
+        std::fs::write(&path, text.replace(".onnx", ".missing.onnx")).unwrap();
+        let e = RegionProfile::from_file(&path).unwrap_err().to_string();
+        assert!(e.contains(":4:") && e.contains("does not exist"), "{e}");
+        std::fs::write(&path, format!("{text}").replace("  model:", "  threads: 0\n  model:")).unwrap();
+        let e = RegionProfile::from_file(&path).unwrap_err().to_string();
+        assert!(e.contains("threads must be at least 1"), "{e}");
+        std::fs::remove_file(&path).unwrap();
+        std::fs::remove_file(&model).unwrap();
     }
 }

@@ -10,8 +10,9 @@ use crate::camera::ReplayCamera;
 use crate::cell::{ExecutiveNode, GripperNode, RobotNode};
 use crate::pipeline::{Clusterer, PoseStage, Skeletoniser, SurfaceVariation};
 use crate::recording::{run_replay, Recorder};
-use crate::segmenter::{HsvTag, MaskFiles};
+use crate::segmenter::{HsvTag, Learned, MaskFiles};
 use crate::{run_stage, Stage};
+use garmentflow_segmenter::onnx::OnnxSegmenter;
 
 /// The nodes this binary provides.
 pub const NODES: [&str; 11] = [
@@ -99,6 +100,9 @@ pub fn build_stage(name: &str, s: &NodeSettings) -> eyre::Result<Box<dyn Stage>>
         "segmenter" => match profile()? {
             RegionProfile { segmenter: SegmenterConfig::MaskFiles { dir }, .. } => Box::new(MaskFiles { dir }),
             RegionProfile { segmenter: SegmenterConfig::Hsv, tag_colour, .. } => Box::new(HsvTag { range: tag_colour }),
+            RegionProfile { segmenter: SegmenterConfig::Onnx { model, threads }, .. } => {
+                Box::new(Learned { segmenter: OnnxSegmenter::open(&model, threads).map_err(|e| eyre::eyre!("{e}"))? })
+            }
         },
         "clusterer" => Box::new(Clusterer { distance_threshold: profile()?.grasp.cluster_distance }),
         "skeletoniser" => Box::new(Skeletoniser),

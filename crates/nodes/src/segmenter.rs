@@ -2,7 +2,7 @@
 //!
 //! Variants, chosen by the region profile: `mask-files` reads the frame's precomputed mask
 //! (`<dir>/<frame_id>.png`) on each `depth`; `hsv` thresholds the RGB `image` by the profile's
-//! tag colour. The learned U-Net segmenter joins them with its own issue.
+//! tag colour; `onnx` runs the learned U-Net on each `depth`.
 
 use std::path::PathBuf;
 
@@ -64,6 +64,31 @@ impl Stage for HsvTag {
         let (w, h) = message::size(meta)?;
         let mask = hsv_mask(rgb, w, h, &self.range)
             .ok_or_else(|| eyre::eyre!("image holds {} bytes, not 3 x {w} x {h}", rgb.len()))?;
+        let (m, payload) = mask_message(&mask, meta);
+        out.send("mask", m, payload);
+        Ok(())
+    }
+}
+
+/// The onnx variant: the learned U-Net on each depth frame.
+pub struct Learned {
+    /// The loaded model.
+    pub segmenter: garmentflow_segmenter::onnx::OnnxSegmenter,
+}
+
+impl Stage for Learned {
+    fn on_input(
+        &mut self,
+        id: &str,
+        meta: &MetadataParameters,
+        data: &DoraArray,
+        out: &mut Outbox,
+    ) -> eyre::Result<()> {
+        if id != "depth" {
+            return Ok(()); // the image is wired too, for the hsv variant: the network sees depth only
+        }
+        let depth = message::read_depth(meta, data)?;
+        let mask = self.segmenter.segment(&depth).map_err(|e| eyre::eyre!("{e}"))?;
         let (m, payload) = mask_message(&mask, meta);
         out.send("mask", m, payload);
         Ok(())
