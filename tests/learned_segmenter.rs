@@ -175,6 +175,35 @@ fn recordings_to_a_trained_model_used_from_rust() {
     let from_node: Vec<u8> = bytes.iter().map(|&b| (b != 0) as u8).collect();
     assert_eq!(from_node, mask.data, "the node sends the segmenter's mask");
 
+    // Table I for the model: seen garments' validation frames and the unseen garment's frames.
+    let scores = dir.join("scores.json");
+    let table = run(Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["eval", "segmentation", "--model", model.to_str().unwrap(), "--data", data.to_str().unwrap()])
+        .args(["--json", scores.to_str().unwrap()])
+        .current_dir(repo()));
+    assert!(table.starts_with("| | G0 (seen) | G1 (seen) | G2 (unseen) | all |"), "{table}");
+    for row in ["| Recall |", "| Precision |", "| IoU |", "| frames |"] {
+        assert!(table.contains(row), "{table}");
+    }
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&scores).unwrap()).unwrap();
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(data.join("manifest.json")).unwrap()).unwrap();
+    let all = json["scores"].as_array().unwrap().last().unwrap().clone();
+    assert_eq!(all["frames"], manifest["counts"][1].as_u64().unwrap() + manifest["counts"][2].as_u64().unwrap());
+    let c = &all["counts"];
+    let labelled: u64 = manifest["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s["split"] != "train")
+        .map(|s| s["region_pixels"].as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        c["true_positive"].as_u64().unwrap() + c["false_negative"].as_u64().unwrap(),
+        labelled,
+        "every labelled pixel is counted once"
+    );
+
     // A frame of another size is still answered at its own resolution.
     let big = DepthImage::new(2 * W, 2 * H, vec![720; (4 * W * H) as usize]).unwrap();
     assert_eq!(seg.segment(&big).unwrap().data.len(), (4 * W * H) as usize);

@@ -34,6 +34,8 @@ enum Command {
     Latency(commands::latency::LatencyArgs),
     /// Make a segmentation dataset from RGB-D recordings of garments with a painted region.
     Label(commands::label::LabelArgs),
+    /// Score a model on a dataset (segmentation: Recall, Precision, IoU per garment).
+    Eval(commands::eval::EvalArgs),
 }
 
 fn main() -> ExitCode {
@@ -54,5 +56,6 @@ fn main() -> ExitCode {
         Command::Peer(args) => commands::peer::run(&args),
         Command::Latency(args) => commands::latency::run(&args),
         Command::Label(args) => commands::label::run(&args),
+        Command::Eval(args) => commands::eval::run(&args),
     }
 }

@@ -9,7 +9,7 @@ use garmentflow_perception::splitmix64;
 use garmentflow_segmenter::{hsv_mask, HsvRange};
 use garmentflow_types::png_io::{read_png, write_gray16, write_gray8, Channels, Samples};
 use garmentflow_types::InputError;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::folders::FrameSource;
 use crate::morphology::open;
@@ -78,7 +78,7 @@ pub struct LabelOptions {
 }
 
 /// Which part of the dataset a frame is in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Split {
     /// Training.
@@ -90,7 +90,7 @@ pub enum Split {
 }
 
 /// One sample in the manifest.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ManifestEntry {
     /// `<garment>__<frame>`, also the file name.
     pub id: String,
@@ -111,10 +111,10 @@ pub struct ManifestEntry {
 }
 
 /// `manifest.json`: how the dataset was made and its samples, in shuffled order.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Manifest {
     /// Format tag.
-    pub format: &'static str,
+    pub format: String,
     /// HSV range `{h, s, v}` used.
     pub hsv: [[u8; 2]; 3],
     /// Opening radius.
@@ -131,6 +131,21 @@ pub struct Manifest {
     pub counts: [usize; 3],
     /// The samples.
     pub samples: Vec<ManifestEntry>,
+}
+
+/// The manifest's format tag.
+pub const FORMAT: &str = "garmentflow-dataset/1";
+
+/// Reads `<dir>/manifest.json`.
+pub fn read_manifest(dir: &Path) -> Result<Manifest, InputError> {
+    let path = dir.join("manifest.json");
+    let text = std::fs::read_to_string(&path).map_err(|e| InputError::new(&path, format!("cannot read: {e}")))?;
+    let m: Manifest = serde_json::from_str(&text)
+        .map_err(|e| InputError::at(&path, e.line(), e.column(), format!("not a dataset manifest: {e}")))?;
+    if m.format != FORMAT {
+        return Err(InputError::new(&path, format!("format `{}` is not {FORMAT}", m.format)));
+    }
+    Ok(m)
 }
 
 /// Fisher–Yates with SplitMix64 draws (the k-th draw is SplitMix64's k-th output for `seed`).
@@ -214,7 +229,7 @@ pub fn label(
     }
     let count = |s: Split| entries.iter().filter(|e| e.split == s).count();
     let manifest = Manifest {
-        format: "garmentflow-dataset/1",
+        format: FORMAT.into(),
         hsv: [options.range.h, options.range.s, options.range.v],
         open_radius: options.open_radius,
         seed: options.seed,

@@ -7,10 +7,12 @@
 //!   speckle, shuffles the frames (breaking the recording's temporal order), splits them by
 //!   garment — garments named as unseen go to `test`, the others to `train` / `val` — and writes
 //!   `depth/`, `mask/` and `manifest.json`.
+//! - [`eval`] scores predicted masks against the labels per garment (the paper's Table I).
 
+pub mod eval;
 pub mod folders;
 pub mod label;
 pub mod morphology;
 
 pub use folders::{find_frames, FrameSource};
-pub use label::{label, Frame, LabelOptions, Manifest, ManifestEntry, Split};
+pub use label::{label, read_manifest, Frame, LabelOptions, Manifest, ManifestEntry, Split};

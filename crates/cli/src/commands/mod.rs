@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod eval;
 pub mod grasp;
 pub mod label;
 pub mod latency;
