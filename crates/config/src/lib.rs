@@ -251,7 +251,7 @@ mod tests {
         std::fs::write(&path, text.replace(".onnx", ".missing.onnx")).unwrap();
         let e = RegionProfile::from_file(&path).unwrap_err().to_string();
         assert!(e.contains(":4:") && e.contains("does not exist"), "{e}");
-        std::fs::write(&path, format!("{text}").replace("  model:", "  threads: 0\n  model:")).unwrap();
+        std::fs::write(&path, text.replace("  model:", "  threads: 0\n  model:")).unwrap();
         let e = RegionProfile::from_file(&path).unwrap_err().to_string();
         assert!(e.contains("threads must be at least 1"), "{e}");
         std::fs::remove_file(&path).unwrap();

@@ -125,8 +125,8 @@ pub fn markdown(scores: &[GarmentScore]) -> String {
         })
         .collect();
     let mut out = format!("| | {} |\n|---|{}\n", head.join(" | "), "---|".repeat(scores.len()));
-    let rows: [(&str, fn(&GarmentScore) -> f64); 3] =
-        [("Recall", |s| s.recall), ("Precision", |s| s.precision), ("IoU", |s| s.iou)];
+    type Metric = fn(&GarmentScore) -> f64;
+    let rows: [(&str, Metric); 3] = [("Recall", |s| s.recall), ("Precision", |s| s.precision), ("IoU", |s| s.iou)];
     for (name, f) in rows {
         let cells: Vec<String> = scores.iter().map(|s| format!("{:.3}", f(s))).collect();
         let _ = writeln!(out, "| {name} | {} |", cells.join(" | "));
