@@ -1,7 +1,7 @@
 //! `garmentflow eval segmentation`: a model's Recall, Precision and IoU per garment on a dataset,
 //! in the layout of the paper's Table I (markdown on stdout, JSON on request).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Subcommand};
@@ -51,10 +51,10 @@ fn split_of(name: &str) -> Result<Split, String> {
 }
 
 fn segmentation(
-    model: &PathBuf,
-    data: &PathBuf,
+    model: &Path,
+    data: &Path,
     splits: &[String],
-    json: Option<&PathBuf>,
+    json: Option<&Path>,
     threads: usize,
 ) -> Result<(), InputError> {
     let splits: Vec<Split> =
@@ -94,7 +94,7 @@ fn segmentation(
 /// Runs `garmentflow eval`.
 pub fn run(args: &EvalArgs) -> ExitCode {
     let What::Segmentation { model, data, splits, json, threads } = &args.what;
-    match segmentation(model, data, splits, json.as_ref(), *threads) {
+    match segmentation(model, data, splits, json.as_deref(), *threads) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
