@@ -8,9 +8,10 @@ import onnxruntime
 import torch
 
 
-def export(model: torch.nn.Module, cfg: dict, out: Path) -> float:
+def export(model: torch.nn.Module, cfg: dict, out: Path) -> tuple[float, float]:
     """Writes `out` (.onnx, opset 18, dynamic batch) and `out`.json; returns the max abs
-    difference between PyTorch and ONNX Runtime logits on a random input."""
+    difference between PyTorch and ONNX Runtime logits on a random input, and the largest
+    |logit| (a trained network's logits reach tens, so the difference is judged relative to it)."""
     model = model.eval()
     h, w = cfg["input"]["height"], cfg["input"]["width"]
     example = torch.rand(2, 3, h, w)
@@ -31,4 +32,4 @@ def export(model: torch.nn.Module, cfg: dict, out: Path) -> float:
         expected = model(example).numpy()
     session = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
     got = session.run(["logits"], {"depth": example.numpy()})[0]
-    return float(np.abs(got - expected).max())
+    return float(np.abs(got - expected).max()), float(np.abs(expected).max())

@@ -113,7 +113,8 @@ def main(argv=None):
         model.load_state_dict(state["model"])
         optimiser.load_state_dict(state["optimiser"])
         start_epoch, best, step = state["epoch"] + 1, state["best_iou"], state["step"]
-    history = []
+    history_path = args.out / "history.json"
+    history = json.loads(history_path.read_text()) if args.resume and history_path.exists() else []
     for epoch in range(start_epoch, args.epochs):
         model.train()
         bar = tqdm(train_loader, desc=f"epoch {epoch + 1}/{args.epochs}", file=sys.stderr)
@@ -137,11 +138,12 @@ def main(argv=None):
         if args.max_steps and step >= args.max_steps:
             break
     model.load_state_dict(torch.load(args.out / "best.pt", weights_only=False)["model"])
-    diff = export(model, cfg, args.out / "model.onnx")
-    (args.out / "history.json").write_text(json.dumps(history, indent=2))
-    print(f"{args.out / 'model.onnx'}: best val IoU {best:.4f}; ONNX Runtime vs PyTorch max |diff| {diff:.2e}")
-    if diff > 1e-4:
-        raise SystemExit(f"error: the exported model differs from PyTorch by {diff:.2e} (> 1e-4)")
+    diff, scale = export(model, cfg, args.out / "model.onnx")
+    history_path.write_text(json.dumps(history, indent=2))
+    print(f"{args.out / 'model.onnx'}: best val IoU {best:.4f}; ONNX Runtime vs PyTorch max |diff| {diff:.2e} "
+          f"(logits up to {scale:.1f})")
+    if diff > 1e-4 * max(1.0, scale):
+        raise SystemExit(f"error: the exported model differs from PyTorch by {diff:.2e} (> 1e-4 x {max(1.0, scale):.1f})")
 
 
 if __name__ == "__main__":

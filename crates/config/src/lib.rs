@@ -240,6 +240,22 @@ mod tests {
     }
 
     #[test]
+    fn every_shipped_profile_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/regions");
+        let mut names = Vec::new();
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let p = RegionProfile::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+            names.push((path.file_stem().unwrap().to_string_lossy().into_owned(), p.segmenter));
+        }
+        names.sort_by(|a, b| a.0.cmp(&b.0));
+        assert_eq!(names.iter().map(|n| n.0.as_str()).collect::<Vec<_>>(), ["collar", "collar-learned", "waistband"]);
+        assert!(
+            matches!(&names[1].1, SegmenterConfig::Onnx { model, threads: 2 } if model.ends_with("models/collar-mobilenetv2-240x320.onnx"))
+        );
+    }
+
+    #[test]
     fn the_onnx_variant_needs_an_existing_model_and_threads() {
         let path = std::env::temp_dir().join(format!("gf-profile-onnx-{}.yaml", std::process::id()));
         let model = path.with_extension("onnx");
