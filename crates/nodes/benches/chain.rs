@@ -13,15 +13,6 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn arrow(p: Payload) -> DoraArray {
-    match p {
-        Payload::U8(v) => v.into_arrow(),
-        Payload::U16(v) => v.into_arrow(),
-        Payload::U32(v) => v.into_arrow(),
-        Payload::F64(v) => v.into_arrow(),
-    }
-}
-
 type Message = (String, MetadataParameters, DoraArray);
 
 fn feed(stage: &mut dyn Stage, inputs: &[(&str, &Message)]) -> Vec<Message> {
@@ -29,7 +20,7 @@ fn feed(stage: &mut dyn Stage, inputs: &[(&str, &Message)]) -> Vec<Message> {
     for (id, (_, meta, data)) in inputs {
         stage.on_input(id, meta, data, &mut out).unwrap();
     }
-    out.drain().map(|(o, m, p)| (o, m, arrow(p))).collect()
+    out.drain().map(|(o, m, p)| (o, m, p.into_arrow())).collect()
 }
 
 fn find<'a>(messages: &'a [Message], output: &str) -> &'a Message {

@@ -40,6 +40,19 @@ pub enum Payload {
     F64(Vec<f64>),
 }
 
+impl Payload {
+    /// The Arrow array dora would deliver for this payload (for driving stages in process).
+    pub fn into_arrow(self) -> DoraArray {
+        use dora_node_api::IntoArrow;
+        match self {
+            Payload::U8(v) => v.into_arrow(),
+            Payload::U16(v) => v.into_arrow(),
+            Payload::U32(v) => v.into_arrow(),
+            Payload::F64(v) => v.into_arrow(),
+        }
+    }
+}
+
 /// Outputs produced while handling one input.
 #[derive(Debug, Default)]
 pub struct Outbox {

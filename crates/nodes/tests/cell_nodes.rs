@@ -17,21 +17,12 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn arrow(p: Payload) -> DoraArray {
-    match p {
-        Payload::U8(v) => v.into_arrow(),
-        Payload::U16(v) => v.into_arrow(),
-        Payload::U32(v) => v.into_arrow(),
-        Payload::F64(v) => v.into_arrow(),
-    }
-}
-
 type Message = (String, MetadataParameters, DoraArray);
 
 fn feed(stage: &mut dyn Stage, id: &str, meta: MetadataParameters, data: DoraArray) -> Vec<Message> {
     let mut out = Outbox::default();
     stage.on_input(id, &meta, &data, &mut out).unwrap_or_else(|e| panic!("{id}: {e:#}"));
-    out.drain().map(|(o, m, p)| (o, m, arrow(p))).collect()
+    out.drain().map(|(o, m, p)| (o, m, p.into_arrow())).collect()
 }
 
 fn tick() -> (MetadataParameters, DoraArray) {

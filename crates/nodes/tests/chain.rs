@@ -12,15 +12,6 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn arrow(p: Payload) -> DoraArray {
-    match p {
-        Payload::U8(v) => v.into_arrow(),
-        Payload::U16(v) => v.into_arrow(),
-        Payload::U32(v) => v.into_arrow(),
-        Payload::F64(v) => v.into_arrow(),
-    }
-}
-
 type Message = (String, MetadataParameters, DoraArray);
 
 /// Feeds messages to a stage, returning what it sent (output id, metadata, data).
@@ -29,7 +20,7 @@ fn feed(stage: &mut dyn Stage, inputs: Vec<(&str, MetadataParameters, DoraArray)
     let mut sent = Vec::new();
     for (id, meta, data) in inputs {
         stage.on_input(id, &meta, &data, &mut out).unwrap();
-        sent.extend(out.drain().map(|(o, m, p)| (o, m, arrow(p))));
+        sent.extend(out.drain().map(|(o, m, p)| (o, m, p.into_arrow())));
     }
     sent
 }
