@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use dora_node_api::{DoraArray, IntoArrow, MetadataParameters};
-use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Payload, Stage};
+use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")

@@ -11,7 +11,7 @@ use dora_node_api::{DoraArray, IntoArrow, MetadataParameters, Parameter};
 use garmentflow_drivers::peer::gripper::GripperPeer;
 use garmentflow_drivers::peer::ur::UrPeer;
 use garmentflow_motion::UrModel;
-use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Payload, Stage};
+use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
 
 fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")

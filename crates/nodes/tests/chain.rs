@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use dora_node_api::{DoraArray, IntoArrow, MetadataParameters, Parameter};
-use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Payload, Stage};
+use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
 use garmentflow_perception::{GraspEstimate, GraspParams, Strategy};
 
 fn repo() -> PathBuf {
