@@ -210,19 +210,60 @@ impl Stage for ExecutiveNode {
 /// How often a lost device is tried again, and how long a silent one is waited for.
 const RECONNECT: Duration = Duration::from_secs(1);
 
+/// A device connection that is opened again, at most once per `RECONNECT`, while it is down.
+struct Link<D> {
+    device: Option<D>,
+    last_try: Option<Instant>,
+    /// Why the device is down, reported as the state's fault until it is up again.
+    problem: Option<String>,
+}
+
+impl<D> Link<D> {
+    fn down() -> Self {
+        Self { device: None, last_try: None, problem: None }
+    }
+
+    /// Opens the device if it is down and the last try is old enough; true when it just opened.
+    fn ensure(&mut self, open: impl FnOnce() -> Result<D, DriverError>) -> bool {
+        if self.device.is_some() || self.last_try.is_some_and(|t| t.elapsed() <= RECONNECT) {
+            return false;
+        }
+        self.last_try = Some(Instant::now());
+        match open() {
+            Ok(d) => {
+                self.device = Some(d);
+                self.problem = None;
+                true
+            }
+            Err(e) => {
+                self.problem = Some(e.to_string());
+                false
+            }
+        }
+    }
+
+    /// Drops the device: it is lost.
+    fn lose(&mut self, why: &DriverError) {
+        self.device = None;
+        self.problem = Some(why.to_string());
+    }
+
+    /// The fault to report while the device is down.
+    fn down_fault(&self) -> Option<String> {
+        Some(self.problem.clone().unwrap_or_else(|| "not connected".into()))
+    }
+}
+
 /// Joint waypoints are checked at least this finely by the robot node, radians.
 const CHECK_STEP: f64 = 0.05;
 
 /// The robot node: commands in (checked against the envelope once more), state out on `tick`.
 pub struct RobotNode {
     settings: RobotSettings,
-    driver: Option<UrDriver>,
-    last_try: Option<Instant>,
+    link: Link<UrDriver>,
     /// When the driver last gave a good state.
     last_good: Instant,
     joints: Joints,
-    /// A connection problem, reported as the state's fault until it is resolved.
-    problem: Option<String>,
     /// The last refused motion and why, until the next accepted one (not a fault).
     refused: Option<(u64, String)>,
     accepted: u64,
@@ -234,11 +275,9 @@ impl RobotNode {
         let settings = RobotSettings::from_file(config).map_err(|e| eyre::eyre!("{e}"))?;
         let mut node = Self {
             settings,
-            driver: None,
-            last_try: None,
+            link: Link::down(),
             last_good: Instant::now(),
             joints: [0.0; 6],
-            problem: None,
             refused: None,
             accepted: 0,
         };
@@ -247,14 +286,9 @@ impl RobotNode {
     }
 
     fn connect(&mut self) {
-        self.last_try = Some(Instant::now());
-        match UrDriver::connect(&self.settings.driver) {
-            Ok(d) => {
-                self.driver = Some(d);
-                self.problem = None;
-                self.last_good = Instant::now();
-            }
-            Err(e) => self.problem = Some(e.to_string()),
+        let config = &self.settings.driver;
+        if self.link.ensure(|| UrDriver::connect(config)) {
+            self.last_good = Instant::now();
         }
     }
 
@@ -288,11 +322,11 @@ impl RobotNode {
 
     /// Sends a command; a refused motion is recorded in `self.refused`.
     fn execute(&mut self, command: Command) -> Result<(), String> {
-        let driver = self.driver.as_ref().ok_or("not connected")?;
+        let driver = self.link.device.as_ref().ok_or("not connected")?;
         match command {
             Command::Stop => {
                 let a = self.settings.stop_deceleration;
-                self.driver.as_mut().map_or(Ok(()), |d| d.stop(a)).map_err(|e| e.to_string())
+                self.link.device.as_mut().map_or(Ok(()), |d| d.stop(a)).map_err(|e| e.to_string())
             }
             Command::Gripper(_) => Err("a gripper command reached the robot".into()),
             Command::Motion(m) => {
@@ -305,7 +339,7 @@ impl RobotNode {
                 let id = u32::try_from(m.id).map_err(|_| "command id beyond u32")?;
                 let (first, last) = (m.waypoints[0], *m.waypoints.last().unwrap_or(&m.waypoints[0]));
                 let seconds = m.duration.max(1e-3);
-                let driver = self.driver.as_mut().ok_or("not connected")?;
+                let driver = self.link.device.as_mut().ok_or("not connected")?;
                 match m.kind {
                     MoveKind::Joint => {
                         let v = max_step(&first, &last) / seconds;
@@ -344,7 +378,7 @@ impl Stage for RobotNode {
                 }
             }
             "tick" => {
-                let state = self.driver.as_ref().map(UrDriver::state);
+                let state = self.link.device.as_ref().map(UrDriver::state);
                 let (busy, command_id, fault) = match state {
                     Some(Ok(s)) => {
                         self.joints = s.joints;
@@ -356,16 +390,13 @@ impl Stage for RobotNode {
                         // connect again.
                         let lost = matches!(e, DriverError::Disconnected(_) | DriverError::Protocol(_));
                         if lost || self.last_good.elapsed() > RECONNECT {
-                            self.driver = None;
-                            self.problem = Some(e.to_string());
+                            self.link.lose(&e);
                         }
                         (false, self.accepted, Some(e.to_string()))
                     }
                     None => {
-                        if self.last_try.is_none_or(|t| t.elapsed() > RECONNECT) {
-                            self.connect();
-                        }
-                        (false, self.accepted, Some(self.problem.clone().unwrap_or_else(|| "not connected".into())))
+                        self.connect();
+                        (false, self.accepted, self.link.down_fault())
                     }
                 };
                 out.send("state", self.state_message(command_id, busy, &fault), Payload::F64(self.joints.to_vec()));
@@ -377,7 +408,7 @@ impl Stage for RobotNode {
 
     fn on_stop(&mut self, _out: &mut Outbox) {
         // The arm stops with the dataflow, whatever the executive managed to send.
-        if let Some(d) = self.driver.as_mut() {
+        if let Some(d) = self.link.device.as_mut() {
             let _ = d.stop(self.settings.stop_deceleration);
         }
     }
@@ -386,10 +417,10 @@ impl Stage for RobotNode {
 /// The gripper node: commands in, state out on `tick`.
 pub struct GripperNode {
     config: GripperConfig,
-    driver: Option<GripperDriver>,
-    last_try: Option<Instant>,
+    link: Link<GripperDriver>,
     width: f64,
-    problem: Option<String>,
+    /// Why the last command failed, reported as the state's fault until one succeeds.
+    command_error: Option<String>,
     accepted: u64,
 }
 
@@ -397,20 +428,14 @@ impl GripperNode {
     /// Reads `config/gripper.yaml` and opens the port (retried on ticks when it fails).
     pub fn open(config: &Path) -> eyre::Result<Self> {
         let config = gripper_from_file(config).map_err(|e| eyre::eyre!("{e}"))?;
-        let mut node = Self { config, driver: None, last_try: None, width: 0.0, problem: None, accepted: 0 };
+        let mut node = Self { config, link: Link::down(), width: 0.0, command_error: None, accepted: 0 };
         node.connect();
         Ok(node)
     }
 
     fn connect(&mut self) {
-        self.last_try = Some(Instant::now());
-        match GripperDriver::open(&self.config) {
-            Ok(d) => {
-                self.driver = Some(d);
-                self.problem = None;
-            }
-            Err(e) => self.problem = Some(e.to_string()),
-        }
+        let config = &self.config;
+        self.link.ensure(|| GripperDriver::open(config));
     }
 }
 
@@ -421,39 +446,37 @@ impl Stage for GripperNode {
                 let v = floats(data, "gripper_command")?;
                 let [width, force] = v else { eyre::bail!("gripper_command has {} numbers, not 2", v.len()) };
                 let c = GripperCommand { id: id_of(m)?, width: *width, force: *force };
-                let result = match self.driver.as_mut() {
+                let result = match self.link.device.as_mut() {
                     Some(d) => d.command(c.id, c.width, c.force).map_err(|e| e.to_string()),
                     None => Err("not connected".to_string()),
                 };
                 match result {
                     Ok(()) => {
                         self.accepted = c.id;
-                        self.problem = None;
+                        self.command_error = None;
                     }
                     Err(e) => {
                         eprintln!("warning: gripper: command {}: {e}", c.id);
-                        self.problem = Some(e);
+                        self.command_error = Some(e);
                     }
                 }
             }
             "tick" => {
-                let reading = self.driver.as_mut().map(GripperDriver::state);
+                let reading = self.link.device.as_mut().map(GripperDriver::state);
                 let (busy, command_id, fault) = match reading {
                     Some(Ok(r)) => {
                         self.width = r.width;
-                        (r.busy, r.command_id, r.fault.or_else(|| self.problem.clone()))
+                        (r.busy, r.command_id, r.fault.or_else(|| self.command_error.clone()))
                     }
                     Some(Err(e)) => {
                         if matches!(e, DriverError::Disconnected(_)) {
-                            self.driver = None;
+                            self.link.lose(&e);
                         }
                         (false, self.accepted, Some(e.to_string()))
                     }
                     None => {
-                        if self.last_try.is_none_or(|t| t.elapsed() > RECONNECT) {
-                            self.connect();
-                        }
-                        (false, self.accepted, Some(self.problem.clone().unwrap_or_else(|| "not connected".into())))
+                        self.connect();
+                        (false, self.accepted, self.link.down_fault())
                     }
                 };
                 out.send("state", state_metadata(command_id, busy, &fault), Payload::F64(vec![self.width]));
