@@ -6,7 +6,7 @@ use std::process::Command;
 
 use dora_node_api::{MetadataParameters, Parameter};
 use garmentflow_nodes::recording::{Recorder, Values};
-use garmentflow_types::png_io::{read_png, write_gray16, Samples};
+use garmentflow_types::png_io::{read_png, write_gray16, write_rgb8, Samples};
 
 const W: u32 = 32;
 const H: u32 = 24;
@@ -45,21 +45,13 @@ fn depth(k: u32) -> Vec<u16> {
     (0..W * H).map(|i| 700 + (i % 50) as u16 + k as u16).collect()
 }
 
-fn write_rgb(path: &Path, data: &[u8]) {
-    let file = std::fs::File::create(path).unwrap();
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), W, H);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    enc.write_header().unwrap().write_image_data(data).unwrap();
-}
-
 fn recordings(root: &Path, garments: &[&str], frames: u32) {
     for g in garments {
         for sub in ["rgb", "depth"] {
             std::fs::create_dir_all(root.join(g).join(sub)).unwrap();
         }
         for k in 0..frames {
-            write_rgb(&root.join(g).join(format!("rgb/{k:04}.png")), &rgb(k));
+            write_rgb8(&root.join(g).join(format!("rgb/{k:04}.png")), W, H, &rgb(k)).unwrap();
             write_gray16(&root.join(g).join(format!("depth/{k:04}.png")), W, H, &depth(k)).unwrap();
         }
     }
@@ -182,7 +174,7 @@ fn bad_recordings_name_the_file_and_the_problem() {
     assert!(e.contains("rgb/0001.png: not a valid PNG"), "{e}");
 
     write_gray16(&rec.join("S1/depth/0001.png"), W, H - 1, &vec![0; (W * (H - 1)) as usize]).unwrap();
-    write_rgb(&rec.join("S1/rgb/0001.png"), &rgb(1));
+    write_rgb8(&rec.join("S1/rgb/0001.png"), W, H, &rgb(1)).unwrap();
     let e = err(&[rec.to_str().unwrap(), "-o", dir.join("o4").to_str().unwrap()]);
     assert!(e.contains("rgb/0001.png: RGB is 32x24 but its depth frame is 32x23"), "{e}");
 

@@ -11,7 +11,7 @@ use std::process::Command;
 
 use garmentflow_segmenter::onnx::{preprocess, OnnxSegmenter};
 use garmentflow_segmenter::Segmenter;
-use garmentflow_types::png_io::write_gray16;
+use garmentflow_types::png_io::{write_gray16, write_rgb8};
 use garmentflow_types::DepthImage;
 
 const W: u32 = 64;
@@ -64,14 +64,6 @@ fn frame(g: u32, k: u32) -> (Vec<u8>, Vec<u16>) {
     (rgb, depth)
 }
 
-fn write_rgb(path: &Path, data: &[u8]) {
-    let file = std::fs::File::create(path).unwrap();
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), W, H);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    enc.write_header().unwrap().write_image_data(data).unwrap();
-}
-
 fn f32s(path: &Path) -> Vec<f32> {
     std::fs::read(path).unwrap().chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect()
 }
@@ -86,7 +78,7 @@ fn recordings_to_a_trained_model_used_from_rust() {
         std::fs::create_dir_all(garment.join("depth")).unwrap();
         for k in 0..6 {
             let (rgb, depth) = frame(g, k);
-            write_rgb(&garment.join(format!("rgb/{k:04}.png")), &rgb);
+            write_rgb8(&garment.join(format!("rgb/{k:04}.png")), W, H, &rgb).unwrap();
             write_gray16(&garment.join(format!("depth/{k:04}.png")), W, H, &depth).unwrap();
         }
     }

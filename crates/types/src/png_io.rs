@@ -84,19 +84,31 @@ pub fn decode_png(bytes: &[u8]) -> Result<DecodedPng, String> {
 /// Writes a one-channel 16-bit PNG (a depth image).
 pub fn write_gray16(path: &Path, width: u32, height: u32, data: &[u16]) -> Result<(), InputError> {
     let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_be_bytes()).collect();
-    write_png(path, width, height, png::BitDepth::Sixteen, &bytes)
+    write_png(path, width, height, png::ColorType::Grayscale, png::BitDepth::Sixteen, &bytes)
 }
 
 /// Writes a one-channel 8-bit PNG (a mask).
 pub fn write_gray8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<(), InputError> {
-    write_png(path, width, height, png::BitDepth::Eight, data)
+    write_png(path, width, height, png::ColorType::Grayscale, png::BitDepth::Eight, data)
 }
 
-fn write_png(path: &Path, width: u32, height: u32, depth: png::BitDepth, bytes: &[u8]) -> Result<(), InputError> {
+/// Writes an interleaved 8-bit RGB PNG (a colour frame).
+pub fn write_rgb8(path: &Path, width: u32, height: u32, data: &[u8]) -> Result<(), InputError> {
+    write_png(path, width, height, png::ColorType::Rgb, png::BitDepth::Eight, data)
+}
+
+fn write_png(
+    path: &Path,
+    width: u32,
+    height: u32,
+    color: png::ColorType,
+    depth: png::BitDepth,
+    bytes: &[u8],
+) -> Result<(), InputError> {
     let fail = |e: &dyn std::fmt::Display| InputError::new(path, format!("cannot write PNG: {e}"));
     let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
     let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
-    encoder.set_color(png::ColorType::Grayscale);
+    encoder.set_color(color);
     encoder.set_depth(depth);
     let mut writer = encoder.write_header().map_err(|e| fail(&e))?;
     writer.write_image_data(bytes).map_err(|e| fail(&e))?;
