@@ -221,6 +221,11 @@ impl Cell {
         self.sent = seen.into_iter().flatten().fold(self.sent, u64::max);
     }
 
+    /// Whether a stop of the arm is queued and not yet taken.
+    pub fn stop_queued(&self) -> bool {
+        self.outbox.contains(&Command::Stop)
+    }
+
     /// Queues a stop of the arm.
     pub fn stop_arm(&mut self) {
         self.outbox.push(Command::Stop);

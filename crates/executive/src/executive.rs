@@ -115,10 +115,10 @@ impl Executive {
 
     /// Halts the tree (running motions are stopped) and the task.
     pub fn halt(&mut self, now: Duration) {
-        let running = self.tree.is_running();
         self.tree.halt(&mut self.cell, now);
-        if !running {
-            // Nothing was moving through the tree, but the arm is stopped all the same.
+        // A halted motion leaf has already queued a stop; whatever else was running (a gripper
+        // move, a wait for perception), the arm is stopped all the same.
+        if !self.cell.stop_queued() {
             self.cell.stop_arm();
         }
         if matches!(self.phase, Phase::Waiting | Phase::Running) {

@@ -408,3 +408,19 @@ fn a_refused_motion_fails_its_leaf_with_the_robot_s_reason() {
         ("PreGrasp", format!("the robot refused motion {}: too fast", m.id).as_str())
     );
 }
+
+#[test]
+fn halting_while_the_gripper_moves_stops_the_arm_too() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    let mut now = Duration::ZERO;
+    while !exec.status().active.iter().any(|a| a == "OpenToStart") {
+        cell.step(&mut exec);
+        exec.tick(now);
+        now += TICK;
+    }
+    cell.step(&mut exec); // the opening command is taken
+    exec.halt(now);
+    assert_eq!(exec.cell.take_commands(), [Command::Stop]);
+}
