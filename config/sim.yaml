@@ -1,0 +1,27 @@
+# The simulated cell (crates/sim): the scene MuJoCo runs and the virtual camera renders.
+# Frames: the robot base frame, metres, z up (the same as config/safety.yaml and executive.yaml).
+camera: camera.yaml          # the virtual D435i: intrinsics and pose from the real camera's file
+timestep: 0.008              # physics step, s (cloth is stable up to ~0.01 with implicitfast)
+fps: 15                      # camera frames per simulated second
+home_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]   # the arm starts here (executive.yaml's home)
+table:
+  z: 0.0                     # top height (safety.yaml's table_z)
+  centre: [0.55, 0.0]        # the rectangle the camera sees
+  size: [0.9, 1.3]
+peg:                         # a post with a horizontal rod along +x (the garment is hung on the rod)
+  post: [-0.20, 0.32]
+  height: 0.40
+  rod_length: 0.55
+  radius: 0.02
+  friction: 1.5
+gripper:
+  tool_length: 0.15          # flange to fingertips (safety.yaml's tool_length)
+  finger_length: 0.05
+  pad: [0.008, 0.022, 0.03]  # along the closing axis, across it, along the approach
+  max_width: 0.085           # executive.yaml's gripper open_width
+  speed: 0.15                # m/s, fingers together
+  friction: 1.5              # high-friction pads
+noise:                       # RealSense D435i error model: sigma = z^2 * subpixel / (fx * baseline)
+  subpixel: 0.08
+  baseline: 0.05
+  edge_hole_step: 0.03       # a neighbour nearer by more than this hides the pixel (depth 0)

@@ -1,0 +1,276 @@
+//! The virtual D435i: depth (z16, millimetres) and aligned RGB by rasterising the scene's
+//! triangles through the camera model, with the RealSense error model.
+//!
+//! Rasterising the flex triangles ourselves (rather than MuJoCo's OpenGL renderer through EGL or
+//! OSMesa) needs no GL stack on a headless machine, is bit-identical run to run and machine to
+//! machine, and costs a few milliseconds for the scene's ~2 000 triangles at 640×480 (see
+//! `cargo bench -p garmentflow-sim`).
+//!
+//! Depth noise: σ(z) = z²·s/(f·b) (s: sub-pixel accuracy, f: focal length in pixels, b: baseline),
+//! ≈ 1 mm at 0.5 m for the D435i; a pixel whose neighbour is nearer by more than
+//! `edge_hole_step` is lost (depth 0), as stereo matching loses occluded edges.
+
+use garmentflow_types::CameraModel;
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+
+use crate::cell::SimCell;
+use crate::rng::Rng;
+use crate::world::DepthNoise;
+
+/// A triangle in the base frame with its colour.
+#[derive(Debug, Clone, Copy)]
+pub struct Triangle {
+    /// Corners, base frame.
+    pub corners: [Vector3<f64>; 3],
+    /// Base colour, RGB.
+    pub colour: [u8; 3],
+    /// Drawn this much nearer than it is, metres: the cloth's layers lie within a few
+    /// millimetres of each other (and interpenetrate: no self-collision), so the band is drawn
+    /// over the front panel and the front over the back, as their stacking order says.
+    pub bias: f64,
+}
+
+/// One rendered frame: depth in raw units (`depth_scale` metres each, 0: no data) and RGB.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// Row-major raw depth.
+    pub depth: Vec<u16>,
+    /// Row-major RGB, 3 bytes per pixel.
+    pub rgb: Vec<u8>,
+}
+
+/// Colours of the scene.
+pub mod colours {
+    /// Garment cloth (white).
+    pub const CLOTH: [u8; 3] = [232, 232, 228];
+    /// The region band (the blue paint of the paper's collars).
+    pub const REGION: [u8; 3] = [30, 60, 205];
+    /// Table top.
+    pub const TABLE: [u8; 3] = [150, 120, 90];
+    /// Floor.
+    pub const FLOOR: [u8; 3] = [90, 90, 90];
+    /// Peg.
+    pub const PEG: [u8; 3] = [70, 70, 70];
+    /// Gripper.
+    pub const GRIPPER: [u8; 3] = [40, 40, 40];
+    /// Arm links.
+    pub const ARM: [u8; 3] = [180, 180, 190];
+}
+
+fn quad(a: Vector3<f64>, b: Vector3<f64>, c: Vector3<f64>, d: Vector3<f64>, colour: [u8; 3], out: &mut Vec<Triangle>) {
+    out.push(Triangle { corners: [a, b, c], colour, bias: 0.0 });
+    out.push(Triangle { corners: [a, c, d], colour, bias: 0.0 });
+}
+
+/// The six faces of a box of half-sizes `half` at `pose`.
+pub fn box_triangles(pose: &Isometry3<f64>, half: [f64; 3], colour: [u8; 3], out: &mut Vec<Triangle>) {
+    let corner = |sx: f64, sy: f64, sz: f64| (pose * Point3::new(sx * half[0], sy * half[1], sz * half[2])).coords;
+    let c: Vec<Vector3<f64>> = (0..8)
+        .map(|k| {
+            corner(
+                if k & 1 == 0 { -1.0 } else { 1.0 },
+                if k & 2 == 0 { -1.0 } else { 1.0 },
+                if k & 4 == 0 { -1.0 } else { 1.0 },
+            )
+        })
+        .collect();
+    for [a, b, cc, d] in [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]] {
+        quad(c[a], c[b], c[cc], c[d], colour, out);
+    }
+}
+
+/// A closed cylinder from `a` to `b` of radius `r`.
+pub fn cylinder_triangles(a: Vector3<f64>, b: Vector3<f64>, r: f64, colour: [u8; 3], out: &mut Vec<Triangle>) {
+    let axis = b - a;
+    if axis.norm() < 1e-9 {
+        return;
+    }
+    let w = axis.normalize();
+    let helper = if w.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+    let u = w.cross(&helper).normalize();
+    let v = w.cross(&u);
+    const SIDES: usize = 12;
+    let ring = |k: usize| {
+        let t = k as f64 / SIDES as f64 * std::f64::consts::TAU;
+        (u * t.cos() + v * t.sin()) * r
+    };
+    for k in 0..SIDES {
+        let (p, q) = (ring(k), ring(k + 1));
+        quad(a + p, a + q, b + q, b + p, colour, out);
+        out.push(Triangle { corners: [a, a + p, a + q], colour, bias: 0.0 });
+        out.push(Triangle { corners: [b, b + p, b + q], colour, bias: 0.0 });
+    }
+}
+
+/// Every triangle of the scene as the camera would see it now.
+pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
+    let layout = &cell.layout;
+    let mut out = Vec::new();
+    let t = &layout.table;
+    let z = t.z;
+    // The floor, far below, and the table top.
+    let floor = z - 0.72;
+    let big = 4.0;
+    quad(
+        Vector3::new(-big, -big, floor),
+        Vector3::new(big, -big, floor),
+        Vector3::new(big, big, floor),
+        Vector3::new(-big, big, floor),
+        colours::FLOOR,
+        &mut out,
+    );
+    let centre = Isometry3::translation(t.centre[0], t.centre[1], z - 0.02);
+    box_triangles(&centre, [t.size[0] / 2.0, t.size[1] / 2.0, 0.02], colours::TABLE, &mut out);
+    // The peg.
+    let (rod_a, rod_b) = layout.rod();
+    let p = &layout.peg;
+    let post = Isometry3::translation(p.post[0], p.post[1], z + p.height / 2.0);
+    box_triangles(&post, [p.radius, p.radius, p.height / 2.0], colours::PEG, &mut out);
+    let rod = Isometry3::translation((rod_a[0] + rod_b[0]) / 2.0, rod_a[1], rod_a[2]);
+    box_triangles(&rod, [p.rod_length / 2.0, p.radius, p.radius], colours::PEG, &mut out);
+    // The arm: a cylinder between consecutive joint frames, the gripper's palm and fingers.
+    let frames = cell.arm.frames(&cell.joints());
+    let mut previous = Vector3::zeros();
+    for f in frames.iter() {
+        let o = f.translation.vector;
+        cylinder_triangles(previous, o, 0.045, colours::ARM, &mut out);
+        previous = o;
+    }
+    let g = &layout.gripper;
+    let flange = cell.flange();
+    let palm = g.tool_length - g.finger_length;
+    box_triangles(
+        &(flange * Translation3::new(0.0, 0.0, palm / 2.0)),
+        [g.max_width / 2.0 + 0.015, 0.02, palm / 2.0],
+        colours::GRIPPER,
+        &mut out,
+    );
+    let half = cell.gripper_width() / 2.0;
+    for sign in [-1.0, 1.0] {
+        let x = sign * (half + g.pad[0] / 2.0);
+        box_triangles(
+            &(flange * Translation3::new(x, 0.0, palm + g.finger_length / 2.0)),
+            [g.pad[0] / 2.0, g.pad[1] / 2.0, g.finger_length / 2.0],
+            colours::GRIPPER,
+            &mut out,
+        );
+    }
+    for (i, garment) in cell.garments().iter().enumerate() {
+        let v = cell.vertices(i);
+        let mesh = &garment.placed.mesh;
+        for (k, tri) in mesh.triangles.iter().enumerate() {
+            let (colour, bias) = if mesh.region_triangle[k] {
+                (colours::REGION, 0.004)
+            } else {
+                (colours::CLOTH, if tri.iter().any(|&j| mesh.vertices[j][2] > 0.0) { 0.002 } else { 0.0 })
+            };
+            out.push(Triangle { corners: tri.map(|j| Vector3::from(v[j])), colour, bias });
+        }
+    }
+    out
+}
+
+/// Rasterises `triangles` through `camera`: nearest surface per pixel, Lambert-shaded colour.
+/// Depth is noise-free, in metres (0: nothing).
+pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec<u8>) {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    let mut depth = vec![f64::INFINITY; w * h];
+    let mut order = vec![f64::INFINITY; w * h];
+    let mut rgb = vec![0u8; w * h * 3];
+    let to_camera = {
+        let e = &camera.extrinsics;
+        Isometry3::from_parts(Translation3::from(e.translation), e.rotation).inverse()
+    };
+    const NEAR: f64 = 0.05;
+    for tri in triangles {
+        let c = tri.corners.map(|p| (to_camera * Point3::from(p)).coords);
+        if c.iter().any(|p| p.z <= NEAR) {
+            continue;
+        }
+        let normal = (c[1] - c[0]).cross(&(c[2] - c[0]));
+        let n = normal.norm();
+        if n < 1e-12 {
+            continue;
+        }
+        // Lambert with the light at the camera.
+        let centre = (c[0] + c[1] + c[2]) / 3.0;
+        let shade = 0.45 + 0.55 * (normal.dot(&centre).abs() / (n * centre.norm()));
+        let colour = tri.colour.map(|x| (x as f64 * shade).round().min(255.0) as u8);
+        let s = c.map(|p| (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy));
+        let inv_z = c.map(|p| 1.0 / p.z);
+        let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[2].0 - s[0].0) * (s[1].1 - s[0].1);
+        if area.abs() < 1e-12 {
+            continue;
+        }
+        let u0 = s.iter().map(|p| p.0).fold(f64::MAX, f64::min).ceil().max(0.0) as usize;
+        let u1 = s.iter().map(|p| p.0).fold(f64::MIN, f64::max).floor().min((w - 1) as f64);
+        let v0 = s.iter().map(|p| p.1).fold(f64::MAX, f64::min).ceil().max(0.0) as usize;
+        let v1 = s.iter().map(|p| p.1).fold(f64::MIN, f64::max).floor().min((h - 1) as f64);
+        if u1 < 0.0 || v1 < 0.0 {
+            continue;
+        }
+        let (u1, v1) = (u1 as usize, v1 as usize);
+        for v in v0..=v1 {
+            for u in u0..=u1 {
+                let (x, y) = (u as f64, v as f64);
+                let b0 = ((s[1].0 - x) * (s[2].1 - y) - (s[2].0 - x) * (s[1].1 - y)) / area;
+                let b1 = ((s[2].0 - x) * (s[0].1 - y) - (s[0].0 - x) * (s[2].1 - y)) / area;
+                let b2 = 1.0 - b0 - b1;
+                if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
+                    continue;
+                }
+                let z = 1.0 / (b0 * inv_z[0] + b1 * inv_z[1] + b2 * inv_z[2]);
+                let k = v * w + u;
+                if z - tri.bias < order[k] {
+                    order[k] = z - tri.bias;
+                    depth[k] = z;
+                    rgb[3 * k..3 * k + 3].copy_from_slice(&colour);
+                }
+            }
+        }
+    }
+    for d in &mut depth {
+        if !d.is_finite() {
+            *d = 0.0;
+        }
+    }
+    (depth, rgb)
+}
+
+/// Applies the D435i error model to metric depth and quantises it to raw units.
+pub fn sensor_depth(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rng: &mut Rng) -> Vec<u16> {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    let mut raw = vec![0u16; w * h];
+    let baseline_px = camera.fx * noise.baseline;
+    for (k, &z) in metric.iter().enumerate() {
+        if z <= 0.0 {
+            continue;
+        }
+        // An occlusion edge: a neighbour much nearer hides this pixel from one of the two imagers.
+        let (u, v) = (k % w, k / w);
+        let nearer = |j: usize| metric[j] > 0.0 && z - metric[j] > noise.edge_hole_step;
+        let hole = (u > 0 && nearer(k - 1))
+            || (u + 1 < w && nearer(k + 1))
+            || (v > 0 && nearer(k - w))
+            || (v + 1 < h && nearer(k + w));
+        let sigma = z * z * noise.subpixel / baseline_px;
+        let noisy = z + sigma * rng.normal();
+        if hole {
+            continue;
+        }
+        raw[k] = (noisy / camera.depth_scale).round().clamp(1.0, u16::MAX as f64) as u16;
+    }
+    raw
+}
+
+/// Renders what the camera sees now; `rng` draws the sensor noise.
+pub fn render(cell: &SimCell, rng: &mut Rng) -> Frame {
+    let camera = &cell.layout.camera;
+    let (metric, rgb) = rasterise(camera, &scene_triangles(cell));
+    let depth = sensor_depth(camera, &cell.layout.noise, &metric, rng);
+    Frame { width: camera.width, height: camera.height, depth, rgb }
+}

@@ -1,0 +1,64 @@
+//! Scripted arm motions on the simulated cell, for tests and benchmarks that exercise the physics
+//! without the behaviour tree: straight tool lines solved by the UR inverse kinematics, and the
+//! paper's grasp (pre-grasp 50 mm above, insertion, closing, 0.4 m lift).
+
+use std::f64::consts::PI;
+
+use garmentflow_motion::Joints;
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+
+use crate::cell::{SimCell, SimError};
+
+const LIMITS: [(f64, f64); 6] = [(-2.0 * PI, 2.0 * PI); 6];
+
+/// The flange pose that puts the fingertips at `p`, pointing down, closing along `yaw`.
+pub fn flange_at(cell: &SimCell, p: Vector3<f64>, yaw: f64) -> Isometry3<f64> {
+    let rot = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw) * UnitQuaternion::from_euler_angles(PI, 0.0, 0.0);
+    Isometry3::from_parts(Translation3::from(p), rot) * Translation3::new(0.0, 0.0, -cell.layout.gripper.tool_length)
+}
+
+/// Moves the fingertips along a straight line to `p` at `speed` m/s (1 cm samples) and steps the
+/// cell until the arm arrives.
+pub fn move_to(cell: &mut SimCell, id: u64, p: Vector3<f64>, yaw: f64, speed: f64) -> Result<(), SimError> {
+    let from = cell.tool().translation.vector;
+    let n = ((p - from).norm() / 0.01).ceil().max(1.0) as usize;
+    let mut path: Vec<Joints> = vec![cell.joints()];
+    for k in 1..=n {
+        let q = from + (p - from) * (k as f64 / n as f64);
+        let last = *path.last().unwrap_or(&cell.joints());
+        let sol = cell
+            .arm
+            .nearest(&flange_at(cell, q, yaw), &last, &LIMITS)
+            .ok_or_else(|| SimError::Command(format!("{:.3?} is out of the arm's reach", q.as_slice())))?;
+        path.push(sol);
+    }
+    let duration = (p - from).norm() / speed;
+    cell.command_arm(id, &path, duration)?;
+    if !cell.settle_devices(duration + 5.0) {
+        return Err(SimError::Command("the arm did not arrive".into()));
+    }
+    Ok(())
+}
+
+/// The paper's grasp at `p`: pre-grasp 50 mm above, insertion 2 mm below `p` at 5 cm/s, closing,
+/// and a 0.4 m lift at 15 cm/s.
+pub fn grasp_at(cell: &mut SimCell, p: Vector3<f64>) -> Result<(), SimError> {
+    move_to(cell, 1, p + Vector3::new(0.0, 0.0, 0.05), 0.0, 0.5)?;
+    move_to(cell, 2, p + Vector3::new(0.0, 0.0, -0.002), 0.0, 0.05)?;
+    cell.command_gripper(1, 0.0, 40.0)?;
+    if !cell.settle_devices(3.0) {
+        return Err(SimError::Command("the gripper did not settle".into()));
+    }
+    move_to(cell, 3, p + Vector3::new(0.0, 0.0, 0.4), 0.0, 0.15)
+}
+
+/// The region vertex of garment `g` nearest `target` within the arm's comfortable reach (0.7 m
+/// from the base axis), if any.
+pub fn region_vertex_near(cell: &SimCell, g: usize, target: Vector3<f64>) -> Option<Vector3<f64>> {
+    let v = cell.vertices(g);
+    let mesh = &cell.garments()[g].placed.mesh;
+    (0..v.len())
+        .filter(|&k| mesh.region[k] && v[k][0].hypot(v[k][1]) < 0.7)
+        .map(|k| Vector3::from(v[k]))
+        .min_by(|a, b| (a - target).norm().total_cmp(&(b - target).norm()))
+}

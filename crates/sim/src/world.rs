@@ -1,0 +1,353 @@
+//! The simulated cell's layout (`config/sim.yaml`) and the MuJoCo scene built from it.
+//!
+//! The scene, in the robot base frame (metres, z up): the table top is the plane `z = table_z`
+//! (an infinite plane for contacts, the configured rectangle for the camera); the peg is a post
+//! with a horizontal rod (square bars); the gripper is a mocap body placed at the flange every step with two
+//! position-controlled fingers sliding along the tool's X; the arm's links are mocap capsules
+//! placed from the same UR kinematics the executive uses (visual only: they do not collide); each
+//! garment is a MuJoCo flex (one body with three slide joints per vertex, inextensible edges).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use garmentflow_types::camera::yaml_error;
+use garmentflow_types::{CameraModel, InputError};
+use serde::Deserialize;
+
+use crate::garment::{GarmentMesh, GarmentSpec};
+
+/// The table: its top height and the rectangle the camera sees.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Table {
+    /// Height of the top, metres (the envelope's `table_z`).
+    pub z: f64,
+    /// Centre of the rectangle, `[x, y]`.
+    pub centre: [f64; 2],
+    /// Size of the rectangle, `[x, y]`.
+    pub size: [f64; 2],
+}
+
+/// The peg garments are hung on: a vertical post and a horizontal rod along +X from its top,
+/// both square bars.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Peg {
+    /// The post's foot on the table, `[x, y]`.
+    pub post: [f64; 2],
+    /// Height of the rod's axis above the table.
+    pub height: f64,
+    /// Rod length along +X from the post.
+    pub rod_length: f64,
+    /// Half the bars' thickness.
+    pub radius: f64,
+    /// Rod friction (high: the garment must stay on it).
+    pub friction: f64,
+}
+
+/// The parallel gripper on the flange.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gripper {
+    /// Flange to fingertips, metres (the envelope's `tool_length`).
+    pub tool_length: f64,
+    /// Finger length (the fingers end at the fingertips).
+    pub finger_length: f64,
+    /// Pad size: `[along the closing axis, across, along the approach]`.
+    pub pad: [f64; 3],
+    /// Widest opening, metres.
+    pub max_width: f64,
+    /// Finger speed, m/s.
+    pub speed: f64,
+    /// Pad friction coefficient.
+    pub friction: f64,
+}
+
+/// The RealSense error model.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DepthNoise {
+    /// Sub-pixel disparity accuracy (D435i: 0.08).
+    pub subpixel: f64,
+    /// Stereo baseline, metres (D435i: 0.05).
+    pub baseline: f64,
+    /// Depth change between neighbouring pixels beyond which the pixel is lost (a hole), metres.
+    pub edge_hole_step: f64,
+}
+
+/// The whole cell layout, as `config/sim.yaml` gives it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellLayout {
+    /// The file it came from (for messages).
+    pub source: PathBuf,
+    /// The virtual D435i.
+    pub camera: CameraModel,
+    /// Physics step, seconds.
+    pub timestep: f64,
+    /// The table.
+    pub table: Table,
+    /// The peg.
+    pub peg: Peg,
+    /// The gripper.
+    pub gripper: Gripper,
+    /// Depth noise.
+    pub noise: DepthNoise,
+    /// Camera frames per simulated second.
+    pub fps: f64,
+    /// Arm joints at the start (the executive's home).
+    pub home_joints: [f64; 6],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLayout {
+    camera: PathBuf,
+    timestep: f64,
+    fps: f64,
+    home_joints: [f64; 6],
+    table: Table,
+    peg: Peg,
+    gripper: Gripper,
+    noise: DepthNoise,
+}
+
+impl CellLayout {
+    /// Reads `config/sim.yaml` (and the camera file it names, relative to it).
+    pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
+        let text =
+            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
+        let raw: RawLayout = serde_yaml::from_str(&text).map_err(|e| yaml_error(path, &e))?;
+        let line = |key: &str| garmentflow_types::error::yaml_line_of(&text, key);
+        let err = |key: &str, msg: String| InputError::at(path, line(key), 1, msg);
+        let camera_path = path.parent().unwrap_or(Path::new(".")).join(&raw.camera);
+        let camera = CameraModel::from_yaml_file(&camera_path)?;
+        let positive = [
+            ("timestep", raw.timestep),
+            ("fps", raw.fps),
+            ("height", raw.peg.height),
+            ("rod_length", raw.peg.rod_length),
+            ("radius", raw.peg.radius),
+            ("tool_length", raw.gripper.tool_length),
+            ("finger_length", raw.gripper.finger_length),
+            ("max_width", raw.gripper.max_width),
+            ("speed", raw.gripper.speed),
+            ("baseline", raw.noise.baseline),
+            ("edge_hole_step", raw.noise.edge_hole_step),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(err(key, format!("{key} must be a positive number, not {v}")));
+            }
+        }
+        if raw.timestep > 0.02 {
+            return Err(err("timestep", format!("timestep {} s is too coarse for cloth (≤ 0.02)", raw.timestep)));
+        }
+        if raw.gripper.finger_length >= raw.gripper.tool_length {
+            return Err(err("finger_length", "finger_length must be shorter than tool_length".into()));
+        }
+        if raw.table.size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(err("size", "table size must be two positive numbers".into()));
+        }
+        if raw.noise.subpixel < 0.0 || raw.peg.friction < 0.0 || raw.gripper.friction < 0.0 {
+            return Err(err("friction", "friction and noise must not be negative".into()));
+        }
+        Ok(Self {
+            source: path.to_path_buf(),
+            camera,
+            timestep: raw.timestep,
+            table: raw.table,
+            peg: raw.peg,
+            gripper: raw.gripper,
+            noise: raw.noise,
+            fps: raw.fps,
+            home_joints: raw.home_joints,
+        })
+    }
+
+    /// The layout in the repository's `config/sim.yaml` (for tests and benchmarks).
+    pub fn repository_default() -> Result<Self, InputError> {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sim.yaml");
+        Self::from_yaml_file(&root)
+    }
+
+    /// The rod's axis: from the post top along +X.
+    pub fn rod(&self) -> ([f64; 3], [f64; 3]) {
+        let z = self.table.z + self.peg.height;
+        let [x, y] = self.peg.post;
+        ([x, y, z], [x + self.peg.rod_length, y, z])
+    }
+}
+
+/// A garment placed in the scene: its mesh and its pose (garment frame to base frame).
+#[derive(Debug, Clone)]
+pub struct PlacedGarment {
+    /// The variant.
+    pub spec: GarmentSpec,
+    /// Its flat mesh.
+    pub mesh: GarmentMesh,
+    /// Vertex positions in the base frame at the start.
+    pub start: Vec<[f64; 3]>,
+}
+
+/// Names used in the MJCF, shared with [`crate::cell`].
+pub mod names {
+    /// The gripper's mocap body.
+    pub const TOOL: &str = "tool";
+    /// The fingers' slide joints.
+    pub const FINGERS: [&str; 2] = ["finger_left", "finger_right"];
+    /// The fingers' actuators.
+    pub const FINGER_ACTUATORS: [&str; 2] = ["drive_left", "drive_right"];
+    /// The arm link mocap bodies.
+    pub const LINKS: [&str; 6] = ["link1", "link2", "link3", "link4", "link5", "link6"];
+    /// The flex of garment `i`.
+    pub fn garment(i: usize) -> String {
+        format!("garment{i}")
+    }
+}
+
+fn list(values: &[f64]) -> String {
+    let mut s = String::new();
+    for (i, v) in values.iter().enumerate() {
+        if i > 0 {
+            s.push(' ');
+        }
+        let _ = write!(s, "{v:.6}");
+    }
+    s
+}
+
+/// The MJCF of the cell with `garments` at their start positions.
+pub fn mjcf(layout: &CellLayout, garments: &[PlacedGarment]) -> String {
+    let g = &layout.gripper;
+    let t = &layout.table;
+    let p = &layout.peg;
+    let (rod_a, rod_b) = layout.rod();
+    let mut x = String::new();
+    let _ = writeln!(x, "<mujoco model=\"garmentflow-cell\">");
+    let _ = writeln!(
+        x,
+        "  <option timestep=\"{}\" integrator=\"implicitfast\" cone=\"pyramidal\" iterations=\"30\" ls_iterations=\"10\"/>",
+        layout.timestep
+    );
+    let _ = writeln!(x, "  <size memory=\"64M\"/>");
+    // Collision classes: geoms are type 1 / affinity 2, garments type 2 / affinity 1, so cloth
+    // meets the table, peg and pads but neither other garments nor itself (flex–flex contacts
+    // cost ~100× a garment's own simulation here); the geoms do not meet each other.
+    let _ = writeln!(x, "  <default><geom contype=\"1\" conaffinity=\"2\"/></default>");
+    let _ = writeln!(x, "  <worldbody>");
+    let _ = writeln!(x, "    <light pos=\"0.5 0 2\" dir=\"0 0 -1\"/>");
+    // The table top: an infinite plane for contacts (cheap: one contact per flex vertex).
+    let _ = writeln!(
+        x,
+        "    <geom name=\"table\" type=\"plane\" pos=\"{} {} {}\" size=\"{} {} 0.01\" friction=\"0.6\" rgba=\"0.55 0.45 0.35 1\"/>",
+        t.centre[0],
+        t.centre[1],
+        t.z,
+        t.size[0] / 2.0,
+        t.size[1] / 2.0
+    );
+    // The peg as square bars: flex triangles collide with boxes element-wise, while a capsule
+    // meets only the vertex spheres and slips between them.
+    let _ = writeln!(
+        x,
+        "    <geom name=\"post\" type=\"box\" pos=\"{} {} {}\" size=\"{} {} {}\" friction=\"{}\" rgba=\"0.3 0.3 0.3 1\"/>",
+        p.post[0],
+        p.post[1],
+        t.z + p.height / 2.0,
+        p.radius,
+        p.radius,
+        p.height / 2.0,
+        p.friction
+    );
+    let _ = writeln!(
+        x,
+        "    <geom name=\"rod\" type=\"box\" pos=\"{}\" size=\"{} {} {}\" friction=\"{}\" rgba=\"0.3 0.3 0.3 1\"/>",
+        list(&[(rod_a[0] + rod_b[0]) / 2.0, rod_a[1], rod_a[2]]),
+        p.rod_length / 2.0,
+        p.radius,
+        p.radius,
+        p.friction
+    );
+    // The arm's links, visual only.
+    for name in names::LINKS {
+        let _ = writeln!(
+            x,
+            "    <body name=\"{name}\" mocap=\"true\"><geom type=\"capsule\" size=\"0.04 0.04\" contype=\"0\" conaffinity=\"0\" rgba=\"0.7 0.7 0.75 1\"/></body>"
+        );
+    }
+    // The gripper: the palm (no contacts), two fingers with pads at the tips.
+    let palm_len = g.tool_length - g.finger_length;
+    let finger_z = palm_len + g.finger_length / 2.0;
+    let pad_z = g.tool_length - g.pad[2] / 2.0;
+    let _ = writeln!(x, "    <body name=\"{}\" mocap=\"true\">", names::TOOL);
+    let _ = writeln!(
+        x,
+        "      <geom name=\"palm\" type=\"box\" pos=\"0 0 {}\" size=\"{} 0.02 {}\" contype=\"0\" conaffinity=\"0\" rgba=\"0.2 0.2 0.2 1\"/>",
+        palm_len / 2.0,
+        g.max_width / 2.0 + 0.015,
+        palm_len / 2.0
+    );
+    for (side, (joint, sign)) in names::FINGERS.iter().zip([-1.0f64, 1.0]).enumerate() {
+        let _ = writeln!(
+            x,
+            "      <body name=\"finger{side}\" pos=\"{} 0 0\">",
+            sign * (g.max_width / 2.0 + g.pad[0] / 2.0)
+        );
+        let _ = writeln!(
+            x,
+            "        <joint name=\"{joint}\" type=\"slide\" axis=\"{} 0 0\" range=\"0 {}\" damping=\"20\"/>",
+            -sign,
+            g.max_width / 2.0
+        );
+        let _ = writeln!(
+            x,
+            "        <geom type=\"box\" pos=\"{} 0 {}\" size=\"0.004 0.01 {}\" mass=\"0.05\" contype=\"0\" conaffinity=\"0\" rgba=\"0.25 0.25 0.25 1\"/>",
+            sign * 0.006,
+            finger_z,
+            g.finger_length / 2.0
+        );
+        let _ = writeln!(
+            x,
+            "        <geom name=\"pad{side}\" type=\"box\" pos=\"0 0 {}\" size=\"{} {} {}\" mass=\"0.02\" friction=\"{} 0.02 0.001\" condim=\"3\" rgba=\"0.1 0.1 0.1 1\"/>",
+            pad_z,
+            g.pad[0] / 2.0,
+            g.pad[1] / 2.0,
+            g.pad[2] / 2.0,
+            g.friction
+        );
+        let _ = writeln!(x, "      </body>");
+    }
+    let _ = writeln!(x, "    </body>");
+    for (i, pg) in garments.iter().enumerate() {
+        let s = &pg.spec;
+        let points: Vec<f64> = pg.start.iter().flatten().copied().collect();
+        let elements: Vec<String> = pg.mesh.triangles.iter().map(|t| format!("{} {} {}", t[0], t[1], t[2])).collect();
+        let _ = writeln!(
+            x,
+            "    <flexcomp name=\"{}\" type=\"direct\" dim=\"2\" radius=\"0.003\" mass=\"{}\" rgba=\"0.9 0.9 0.9 1\" point=\"{}\" element=\"{}\">",
+            names::garment(i),
+            s.mass,
+            list(&points),
+            elements.join(" ")
+        );
+        let _ = writeln!(
+            x,
+            "      <contact condim=\"3\" friction=\"{} 0.005 0.0001\" selfcollide=\"none\" solref=\"0.01 1\" contype=\"2\" conaffinity=\"1\"/>",
+            s.friction
+        );
+        let _ = writeln!(x, "      <edge equality=\"true\" damping=\"{}\"/>", s.damping);
+        let _ = writeln!(x, "    </flexcomp>");
+    }
+    let _ = writeln!(x, "  </worldbody>");
+    let _ = writeln!(x, "  <actuator>");
+    for (joint, name) in names::FINGERS.iter().zip(names::FINGER_ACTUATORS) {
+        let _ = writeln!(
+            x,
+            "    <position name=\"{name}\" joint=\"{joint}\" kp=\"400\" ctrlrange=\"0 {}\" forcerange=\"-40 40\"/>",
+            g.max_width / 2.0
+        );
+    }
+    let _ = writeln!(x, "  </actuator>");
+    let _ = writeln!(x, "</mujoco>");
+    x
+}

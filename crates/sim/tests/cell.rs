@@ -1,0 +1,200 @@
+//! The simulated cell on scripted motions: scenes settle and repeat from their seed, states
+//! restore exactly, the cloth keeps its shape, grasps are detected where the fingers really closed
+//! on the region, and a garment laid over or carried across the peg and released hangs on it.
+
+use garmentflow_sim::render::render;
+use garmentflow_sim::rng::Rng;
+use garmentflow_sim::scenario::Scenario;
+use garmentflow_sim::script::{self, region_vertex_near};
+use garmentflow_sim::{CellLayout, SimCell};
+use nalgebra::Vector3;
+
+fn layout() -> CellLayout {
+    CellLayout::repository_default().unwrap()
+}
+
+fn region_vertex(cell: &SimCell) -> Vector3<f64> {
+    region_vertex_near(cell, 0, Vector3::new(0.5, 0.0, 0.0)).expect("a reachable region vertex")
+}
+
+fn grasp_at(cell: &mut SimCell, p: Vector3<f64>) {
+    script::grasp_at(cell, p).unwrap();
+}
+
+#[test]
+fn a_folded_scene_settles_on_the_table_and_repeats_from_its_seed() {
+    let l = layout();
+    let a = Scenario::named("fd", 4, None).unwrap().build(&l).unwrap();
+    let b = Scenario::named("fd", 4, None).unwrap().build(&l).unwrap();
+    let c = Scenario::named("fd", 5, None).unwrap().build(&l).unwrap();
+    assert_eq!(a.vertices(0), b.vertices(0), "same seed, same scene");
+    assert_ne!(a.vertices(0), c.vertices(0), "another seed, another scene");
+    assert!(a.garment_kinetic_energy() < 1e-3, "settled: {} J", a.garment_kinetic_energy());
+    for p in a.vertices(0) {
+        assert!(p[2] > -0.003 && p[2] < 0.06, "a vertex at height {}", p[2]);
+    }
+    let (fa, fb) = (render(&a, &mut Rng::new(1)), render(&b, &mut Rng::new(1)));
+    assert_eq!(fa, fb, "same scene, same seed: the same frame");
+}
+
+#[test]
+fn the_camera_sees_the_garment_at_its_depth_and_the_collar_in_blue() {
+    let l = layout();
+    let cell = Scenario::named("fd", 2, None).unwrap().build(&l).unwrap();
+    let f = render(&cell, &mut Rng::new(9));
+    let cam = &l.camera;
+    // Project the region vertex: the pixel is blue and its depth is the camera's height above it.
+    let p = region_vertex(&cell);
+    let e = &cam.extrinsics;
+    let pc = e.rotation.inverse() * (p - e.translation);
+    let (u, v) = ((cam.fx * pc.x / pc.z + cam.cx).round() as usize, (cam.fy * pc.y / pc.z + cam.cy).round() as usize);
+    let mut blue = 0;
+    let mut depths = Vec::new();
+    for dv in 0..5 {
+        for du in 0..5 {
+            let k = (v + dv - 2) * cam.width as usize + (u + du - 2);
+            let [r, g, b] = [f.rgb[3 * k], f.rgb[3 * k + 1], f.rgb[3 * k + 2]];
+            if b as i32 > r as i32 + 60 && b as i32 > g as i32 + 40 {
+                blue += 1;
+            }
+            if f.depth[k] > 0 {
+                depths.push(f.depth[k] as f64 * cam.depth_scale);
+            }
+        }
+    }
+    assert!(blue >= 8, "only {blue} of 25 pixels around the collar are blue");
+    let mean = depths.iter().sum::<f64>() / depths.len() as f64;
+    assert!((mean - pc.z).abs() < 0.01, "depth {mean} m where the collar is {} m away", pc.z);
+    // Noise: neighbouring table pixels differ (σ ≈ 2 mm at 0.75 m) but stay within a few σ.
+    let table: Vec<u16> = (0..50).map(|k| f.depth[20 * cam.width as usize + 300 + k]).collect();
+    assert!(table.iter().any(|&d| d != table[0]), "noise-free depth");
+    assert!(table.iter().all(|&d| (d as f64 - 750.0).abs() < 15.0), "table depth {table:?}");
+}
+
+#[test]
+fn a_saved_state_restores_exactly() {
+    let l = layout();
+    let mut cell = Scenario::named("fd", 3, None).unwrap().build(&l).unwrap();
+    let saved = cell.save();
+    let json = serde_json::to_string(&saved).unwrap();
+    let p = region_vertex(&cell);
+    grasp_at(&mut cell, p);
+    let first = cell.vertices(0);
+    cell.restore(&serde_json::from_str(&json).unwrap()).unwrap();
+    grasp_at(&mut cell, p);
+    assert_eq!(cell.vertices(0), first, "the same motion from the same state gives the same result");
+}
+
+#[test]
+fn crumpled_scenes_repeat_and_the_cloth_keeps_its_size() {
+    let l = layout();
+    let cell = Scenario::named("cr1", 11, Some("S1")).unwrap().build(&l).unwrap();
+    let again = Scenario::named("cr1", 11, Some("S1")).unwrap().build(&l).unwrap();
+    assert_eq!(cell.vertices(0), again.vertices(0));
+    let g = &cell.garments()[0];
+    let now = cell.vertices(0);
+    let rest = &g.placed.mesh.vertices;
+    let (mut worst, mut sum, mut n): (f64, f64, usize) = (0.0, 0.0, 0);
+    for t in &g.placed.mesh.triangles {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2])] {
+            let r = (Vector3::from(rest[a]) - Vector3::from(rest[b])).norm();
+            let d = ((Vector3::from(now[a]) - Vector3::from(now[b])).norm() - r).abs() / r;
+            worst = worst.max(d);
+            sum += d;
+            n += 1;
+        }
+    }
+    // The edges are (soft) equality constraints: nearly inextensible.
+    assert!(sum / (n as f64) < 0.02, "edges changed length by {:.2} % on average", 100.0 * sum / n as f64);
+    assert!(worst < 0.25, "an edge changed length by {:.1} %", worst * 100.0);
+    assert!(now.iter().all(|p| p.iter().all(|c| c.is_finite()) && p[2] > -0.01), "a vertex is lost or under the table");
+}
+
+#[test]
+fn closing_on_the_collar_and_lifting_is_a_successful_grasp() {
+    let l = layout();
+    let mut cell = Scenario::named("fd", 2, None).unwrap().build(&l).unwrap();
+    let p = region_vertex(&cell);
+    grasp_at(&mut cell, p);
+    let g = cell.grasp_outcome(0.4);
+    assert!(g.success, "{g:?}");
+    assert!(cell.gripper_width() > 0.002, "the fingers stalled on the cloth: width {}", cell.gripper_width());
+    // Opening drops it.
+    cell.command_gripper(2, 0.085, 40.0).unwrap();
+    cell.advance(1.5);
+    assert_eq!(cell.grasp_outcome(0.4).held_vertices, 0);
+    let lowest = cell.vertices(0).iter().map(|p| p[2]).fold(f64::MAX, f64::min);
+    assert!(lowest < 0.02, "the garment fell back to the table");
+}
+
+#[test]
+fn closing_on_bare_table_holds_nothing_and_off_region_is_no_success() {
+    let l = layout();
+    let mut cell = Scenario::named("fd", 2, None).unwrap().build(&l).unwrap();
+    // Beside the garment: the fingers close fully on nothing.
+    grasp_at(&mut cell, Vector3::new(0.55, -0.3, 0.0));
+    let g = cell.grasp_outcome(0.4);
+    assert_eq!(g.held_vertices, 0, "{g:?}");
+    assert!(cell.gripper_width() < 0.002);
+    // On the hem, far from the collar: held but not the region.
+    let mut cell = Scenario::named("fd", 2, None).unwrap().build(&l).unwrap();
+    let v = cell.vertices(0);
+    let collar = region_vertex(&cell);
+    let reach = Vector3::new(0.5, 0.0, 0.0);
+    let far = (0..v.len())
+        .filter(|&k| !cell.garments()[0].near_region[k] && (Vector3::from(v[k]) - collar).norm() > 0.2)
+        .min_by(|&a, &b| (Vector3::from(v[a]) - reach).norm().total_cmp(&(Vector3::from(v[b]) - reach).norm()));
+    grasp_at(&mut cell, Vector3::from(v[far.unwrap()]));
+    let g = cell.grasp_outcome(0.4);
+    assert!(g.held_vertices > 0 && !g.on_region && !g.success, "{g:?}");
+}
+
+#[test]
+fn a_garment_laid_over_the_rod_hangs_on_it_and_one_dropped_beside_it_does_not() {
+    let l = layout();
+    let (a, b) = l.rod();
+    let spec = garmentflow_sim::garment::by_name("TS").unwrap();
+    let mesh = spec.mesh().unwrap();
+    let place = |dy: f64| {
+        // Flat and level just above the rod, its length across the rod, centred on it.
+        let start = mesh
+            .vertices
+            .iter()
+            .map(|v| {
+                [(a[0] + b[0]) / 2.0 + v[0], a[1] + dy + v[1] - spec.length / 2.0, a[2] + l.peg.radius + 0.01 + v[2]]
+            })
+            .collect();
+        garmentflow_sim::world::PlacedGarment { spec: spec.clone(), mesh: mesh.clone(), start }
+    };
+    let mut on = SimCell::new(l.clone(), vec![place(0.0)]).unwrap();
+    on.advance(3.0);
+    let h = on.hang_outcome(0);
+    assert!(h.success, "{h:?}");
+    let mut off = SimCell::new(l.clone(), vec![place(0.5)]).unwrap();
+    off.advance(3.0);
+    let h = off.hang_outcome(0);
+    assert!(!h.success && h.on_rod == 0 && h.lowest < 0.02 && h.raised < 0.2, "{h:?}");
+}
+
+#[test]
+fn a_garment_carried_across_the_peg_and_released_hangs_on_it() {
+    // The hanging tree's motions with config/executive.yaml's poses: to the waypoint in front of
+    // the rod, a second to settle, across the rod, down onto the hook beyond it, release, up.
+    let l = layout();
+    let mut cell = Scenario::named("fd", 2, None).unwrap().build(&l).unwrap();
+    let p = region_vertex(&cell);
+    grasp_at(&mut cell, p);
+    assert!(cell.grasp_outcome(0.4).success);
+    let (waypoint, hook) = (Vector3::new(0.08, 0.26, 0.52), Vector3::new(0.08, 0.38, 0.34));
+    let over = hook + Vector3::new(0.0, 0.0, 0.18);
+    script::move_to(&mut cell, 4, waypoint, 0.0, 0.15).unwrap();
+    cell.advance(1.0);
+    script::move_to(&mut cell, 5, over, 0.0, 0.15).unwrap();
+    script::move_to(&mut cell, 6, hook, 0.0, 0.15).unwrap();
+    cell.command_gripper(2, 0.085, 40.0).unwrap();
+    cell.advance(1.0);
+    script::move_to(&mut cell, 7, over, 0.0, 0.15).unwrap();
+    cell.advance(1.5);
+    let h = cell.hang_outcome(0);
+    assert!(h.success, "{h:?}");
+}
