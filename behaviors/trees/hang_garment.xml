@@ -59,9 +59,16 @@
   <BehaviorTree ID="Hang">
     <Sequence>
       <MoveJoint name="ToWaypoint" target="{waypoint}" speed="{joint_speed}"/>
+      <!-- The garment swings after the carry: let it hang still in front of the peg, so that
+           the rod catches it squarely when it is carried across. -->
+      <Sleep name="LetItSettle" msec="1000"/>
+      <Translate name="OverHookPose" pose="{hook}" z="{hook_clearance}" out="{over_hook}"/>
+      <MoveLinear name="OverHook" target="{over_hook}" speed="{carry_speed}"/>
       <MoveLinear name="OntoHook" target="{hook}" speed="{carry_speed}"/>
       <OpenGripper name="Release"/>
-      <MoveLinear name="Retreat" target="{waypoint}" speed="{carry_speed}"/>
+      <!-- Let the collar drop off the open fingers before they go back up past it. -->
+      <Sleep name="LetGo" msec="1000"/>
+      <MoveLinear name="Retreat" target="{over_hook}" speed="{carry_speed}"/>
       <MoveToJoints name="ReturnHome" joints="{home}" speed="{joint_speed}"/>
     </Sequence>
   </BehaviorTree>

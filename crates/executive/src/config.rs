@@ -29,6 +29,9 @@ pub struct ExecutiveConfig {
     pub waypoint: Isometry3<f64>,
     /// Where the garment is hung: the hook centre (fingertips, base frame).
     pub hook: Isometry3<f64>,
+    /// How far above the hook the garment is carried across the peg before it is lowered onto
+    /// the hook, metres (the retreat goes back up there).
+    pub hook_clearance: f64,
     /// Metres back along the approach for the pre-grasp.
     pub pre_grasp_offset: f64,
     /// Metres the grasped garment is lifted.
@@ -72,6 +75,7 @@ struct Raw {
     home_joints: [f64; 6],
     waypoint: [f64; 6],
     hook: [f64; 6],
+    hook_clearance: f64,
     pre_grasp_offset: f64,
     lift_height: f64,
     speeds: RawSpeeds,
@@ -170,7 +174,11 @@ impl ExecutiveConfig {
                 return Err(err(key, format!("{key} must be a positive number, not {v}")));
             }
         }
-        for (key, v) in [("pre_grasp_offset", raw.pre_grasp_offset), ("held_min_width", raw.gripper.held_min_width)] {
+        for (key, v) in [
+            ("pre_grasp_offset", raw.pre_grasp_offset),
+            ("held_min_width", raw.gripper.held_min_width),
+            ("hook_clearance", raw.hook_clearance),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(err(key, format!("{key} must be a non-negative number, not {v}")));
             }
@@ -215,6 +223,7 @@ impl ExecutiveConfig {
             home: raw.home_joints,
             waypoint: pose_from_ur(&raw.waypoint),
             hook: pose_from_ur(&raw.hook),
+            hook_clearance: raw.hook_clearance,
             pre_grasp_offset: raw.pre_grasp_offset,
             lift_height: raw.lift_height,
             joint_speed: raw.speeds.joint,

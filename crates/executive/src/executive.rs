@@ -74,6 +74,7 @@ impl Executive {
         for (key, v) in [
             ("pre_grasp_offset", config.pre_grasp_offset),
             ("lift_height", config.lift_height),
+            ("hook_clearance", config.hook_clearance),
             ("joint_speed", config.joint_speed),
             ("insert_speed", config.insert_speed),
             ("carry_speed", config.carry_speed),

@@ -79,7 +79,7 @@ fn unknown_keys_and_missing_files_are_errors() {
     );
     let err = load_with("tree: ../behaviors/trees/hang_garment.xml", "tree: nowhere.xml").unwrap_err();
     assert!(err.contains("nowhere.xml does not exist"), "{err}");
-    let err = load_with("hook: [0.20, 0.50, 0.45, 3.14159, 0.0, 0.0]", "hook: [0.2, 0.5]").unwrap_err();
+    let err = load_with("hook: [0.08, 0.38, 0.34, 3.14159, 0.0, 0.0]", "hook: [0.2, 0.5]").unwrap_err();
     assert!(err.contains(&format!("executive.yaml:{}:", line_of("hook:"))), "{err}");
 }
 

@@ -257,6 +257,38 @@ impl<D> Link<D> {
 /// Joint waypoints are checked at least this finely by the robot node, radians.
 const CHECK_STEP: f64 = 0.05;
 
+/// Why motion `m` must not be sent to an arm at `joints`, if it must not: the arm reports a
+/// fault, the motion does not start at the arm, leaves the envelope anywhere along its joint path
+/// (checked every `CHECK_STEP`), is too fast, or its flange target is not where its last waypoint
+/// puts the flange. The robot node and the simulated cell both apply it.
+pub fn check_motion(
+    s: &RobotSettings,
+    m: &MotionCommand,
+    joints: &Joints,
+    fault: Option<String>,
+) -> Result<(), String> {
+    if let Some(fault) = fault {
+        return Err(format!("the arm reports {fault}"));
+    }
+    let (first, last) = (m.waypoints[0], *m.waypoints.last().unwrap_or(&m.waypoints[0]));
+    let off = max_step(&first, joints);
+    if off > 0.05 {
+        return Err(format!("it starts {off:.3} rad from the arm"));
+    }
+    s.envelope.check_path(&s.model, &m.waypoints, m.duration).map_err(|r| r.to_string())?;
+    for w in m.waypoints.windows(2) {
+        for q in joint_interpolation(&w[0], &w[1], CHECK_STEP) {
+            s.envelope.check_joints(&s.model, &q).map_err(|r| format!("between waypoints: {r}"))?;
+        }
+    }
+    let end = s.model.forward(&last);
+    let gap = (end.translation.vector - m.flange.translation.vector).norm() + end.rotation.angle_to(&m.flange.rotation);
+    if gap > 1e-6 {
+        return Err(format!("its flange target is {gap:.2e} away from its last waypoint"));
+    }
+    Ok(())
+}
+
 /// The robot node: commands in (checked against the envelope once more), state out on `tick`.
 pub struct RobotNode {
     settings: RobotSettings,
@@ -292,32 +324,8 @@ impl RobotNode {
         }
     }
 
-    /// Why motion `m` must not be sent, if it must not: it does not start at the arm, leaves the
-    /// envelope anywhere along its joint path (checked every `CHECK_STEP`), is too fast, or its
-    /// flange target is not where its last waypoint puts the flange.
     fn check(&self, m: &MotionCommand, state: &garmentflow_drivers::UrState) -> Result<(), String> {
-        let s = &self.settings;
-        if let Some(fault) = state.fault() {
-            return Err(format!("the arm reports {fault}"));
-        }
-        let (first, last) = (m.waypoints[0], *m.waypoints.last().unwrap_or(&m.waypoints[0]));
-        let off = max_step(&first, &state.joints);
-        if off > 0.05 {
-            return Err(format!("it starts {off:.3} rad from the arm"));
-        }
-        s.envelope.check_path(&s.model, &m.waypoints, m.duration).map_err(|r| r.to_string())?;
-        for w in m.waypoints.windows(2) {
-            for q in joint_interpolation(&w[0], &w[1], CHECK_STEP) {
-                s.envelope.check_joints(&s.model, &q).map_err(|r| format!("between waypoints: {r}"))?;
-            }
-        }
-        let end = s.model.forward(&last);
-        let gap =
-            (end.translation.vector - m.flange.translation.vector).norm() + end.rotation.angle_to(&m.flange.rotation);
-        if gap > 1e-6 {
-            return Err(format!("its flange target is {gap:.2e} away from its last waypoint"));
-        }
-        Ok(())
+        check_motion(&self.settings, m, &state.joints, state.fault())
     }
 
     /// Sends a command; a refused motion is recorded in `self.refused`.

@@ -11,11 +11,13 @@ use crate::cell::{ExecutiveNode, GripperNode, RobotNode};
 use crate::pipeline::{Clusterer, PoseStage, Skeletoniser, SurfaceVariation};
 use crate::recording::{run_replay, Recorder};
 use crate::segmenter::{HsvTag, Learned, MaskFiles};
+use crate::sim::{SimNode, SimSettings};
 use crate::{run_stage, Stage};
+use garmentflow_executive::ExecutiveConfig;
 use garmentflow_segmenter::onnx::OnnxSegmenter;
 
 /// The nodes this binary provides.
-pub const NODES: [&str; 11] = [
+pub const NODES: [&str; 12] = [
     "camera",
     "segmenter",
     "clusterer",
@@ -27,6 +29,7 @@ pub const NODES: [&str; 11] = [
     "gripper",
     "record",
     "replay",
+    "sim",
 ];
 
 /// The inputs each node reads and the outputs it sends, as a dataflow must wire them.
@@ -42,6 +45,10 @@ pub fn ports(name: &str) -> Option<(&'static [&'static str], &'static [&'static 
             (&["tick", "grasp_pose", "robot_state", "gripper_state"], &["robot_command", "gripper_command", "status"])
         }
         "robot" | "gripper" => (&["tick", "command"], &["state"]),
+        "sim" => (
+            &["tick", "robot_command", "gripper_command"],
+            &["image", "depth", "robot_state", "gripper_state", "outcome"],
+        ),
         _ => return None,
     })
 }
@@ -77,6 +84,16 @@ pub struct NodeSettings {
     pub robot: Option<PathBuf>,
     /// gripper: `config/gripper.yaml`.
     pub gripper: Option<PathBuf>,
+    /// sim: the cell layout (`config/sim.yaml`).
+    pub sim: Option<PathBuf>,
+    /// sim: the scenario (`fd`, `cr1` … `cr4`).
+    pub scenario: Option<String>,
+    /// sim: the scenario's seed.
+    pub seed: u64,
+    /// sim: one catalogue garment for the whole scene.
+    pub garment: Option<String>,
+    /// sim: simulated time per tick, seconds.
+    pub sim_step: f64,
 }
 
 fn need<'a>(value: &'a Option<PathBuf>, flag: &str, node: &str) -> eyre::Result<&'a PathBuf> {
@@ -114,6 +131,23 @@ pub fn build_stage(name: &str, s: &NodeSettings) -> eyre::Result<Box<dyn Stage>>
         "executive" => Box::new(ExecutiveNode::open(need(&s.executive, "--executive", name)?)?),
         "robot" => Box::new(RobotNode::open(need(&s.robot, "--robot", name)?)?),
         "gripper" => Box::new(GripperNode::open(need(&s.gripper, "--gripper", name)?)?),
+        "sim" => {
+            // The grasp is judged at the executive's lift height when its file is given.
+            let lift_height = match &s.executive {
+                Some(path) => ExecutiveConfig::from_yaml_file(path).map_err(|e| eyre::eyre!("{e}"))?.lift_height,
+                None => 0.4,
+            };
+            let settings = SimSettings {
+                layout: need(&s.sim, "--sim", name)?.clone(),
+                robot: need(&s.robot, "--robot", name)?.clone(),
+                scenario: s.scenario.clone().unwrap_or_else(|| "fd".into()),
+                seed: s.seed,
+                garment: s.garment.clone(),
+                period: s.sim_step,
+                lift_height,
+            };
+            Box::new(SimNode::open(&settings)?)
+        }
         "record" => Box::new(Recorder::create(need(&s.output, "--output", name)?, s.dataflow.as_deref())?),
         other => eyre::bail!("unknown node `{other}` (this binary provides {})", NODES.join(", ")),
     })

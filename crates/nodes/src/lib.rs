@@ -14,6 +14,7 @@ pub mod message;
 pub mod pipeline;
 pub mod recording;
 pub mod segmenter;
+pub mod sim;
 
 use std::time::Duration;
 
