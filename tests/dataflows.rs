@@ -1,5 +1,6 @@
 //! The dataflow files: every garmentflow node is one this binary provides, wired with exactly
-//! its ports, and the replay dataflow is the hardware one's perception part with a recorded camera.
+//! its ports, the replay dataflow is the hardware one's perception part with a recorded camera,
+//! and the simulated one is the hardware one with the sim node in place of camera, robot and gripper.
 
 use std::path::Path;
 
@@ -17,7 +18,7 @@ fn keys(map: &Value) -> Vec<String> {
 
 #[test]
 fn garmentflow_nodes_are_wired_with_their_ports() {
-    for file in ["dataflow.yml", "dataflow.replay.yml"] {
+    for file in ["dataflow.yml", "dataflow.replay.yml", "dataflow.sim.yml"] {
         let mut seen = 0;
         for node in load(file) {
             if node["path"].as_str() != Some("target/release/garmentflow") {
@@ -74,4 +75,35 @@ fn replay_dataflow_equals_the_hardware_one_but_for_the_camera() {
             assert_eq!(comparable(a), comparable(b), "node {:?}", a["id"]);
         }
     }
+}
+
+/// The hardware nodes the sim node stands in for, and where their outputs went.
+const SIMULATED: [(&str, &str); 4] = [
+    ("camera/image", "sim/image"),
+    ("camera/depth", "sim/depth"),
+    ("robot/state", "sim/robot_state"),
+    ("gripper/state", "sim/gripper_state"),
+];
+
+#[test]
+fn sim_dataflow_equals_the_hardware_one_but_for_the_simulated_devices() {
+    let (hw, sim) = (load("dataflow.yml"), load("dataflow.sim.yml"));
+    let replaced = ["camera", "robot", "gripper"];
+    let rest: Vec<&Value> = hw.iter().filter(|n| !replaced.contains(&n["id"].as_str().unwrap_or(""))).collect();
+    let sim_rest: Vec<&Value> = sim.iter().filter(|n| n["id"].as_str() != Some("sim")).collect();
+    assert_eq!(sim.len(), sim_rest.len() + 1, "dataflow.sim.yml has one sim node");
+    assert_eq!(rest.len(), sim_rest.len());
+    for (a, b) in rest.into_iter().zip(sim_rest) {
+        // The hardware node with its device inputs re-sourced from the sim node.
+        let mut text = serde_yaml::to_string(&comparable(a)).unwrap();
+        for (from, to) in SIMULATED {
+            text = text.replace(from, to);
+        }
+        let expected: Value = serde_yaml::from_str(&text).unwrap();
+        assert_eq!(expected, comparable(b), "node {:?}", a["id"]);
+    }
+    // The sim node answers what the executive sends to the robot and gripper.
+    let node = sim.iter().find(|n| n["id"].as_str() == Some("sim")).unwrap();
+    assert_eq!(node["inputs"]["robot_command"]["source"].as_str(), Some("executive/robot_command"));
+    assert_eq!(node["inputs"]["gripper_command"]["source"].as_str(), Some("executive/gripper_command"));
 }

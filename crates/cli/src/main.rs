@@ -21,7 +21,7 @@ enum Command {
     /// Estimate a grasp pose from a depth image, a region mask and the camera model.
     Grasp(commands::grasp::GraspArgs),
     /// Run one of the dataflow's nodes (dora starts these; see dataflow.yml).
-    Node(commands::node::NodeArgs),
+    Node(Box<commands::node::NodeArgs>),
     /// Run a dataflow with a recorder of its outputs added (an MCAP file).
     Record(commands::recording::RecordArgs),
     /// Run a dataflow with one node replaced by its recorded outputs.
@@ -36,6 +36,8 @@ enum Command {
     Label(commands::label::LabelArgs),
     /// Score a model on a dataset (segmentation: Recall, Precision, IoU per garment).
     Eval(commands::eval::EvalArgs),
+    /// The simulated cell: a scene's MuJoCo model, a rendered scene, recordings for labelling.
+    Sim(commands::sim::SimArgs),
 }
 
 fn main() -> ExitCode {
@@ -57,5 +59,6 @@ fn main() -> ExitCode {
         Command::Latency(args) => commands::latency::run(&args),
         Command::Label(args) => commands::label::run(&args),
         Command::Eval(args) => commands::eval::run(&args),
+        Command::Sim(args) => commands::sim::run(&args),
     }
 }

@@ -7,4 +7,5 @@ pub mod latency;
 pub mod node;
 pub mod peer;
 pub mod recording;
+pub mod sim;
 pub mod tree;

@@ -10,7 +10,7 @@ use garmentflow_nodes::{run_node, NodeSettings};
 #[derive(Args)]
 pub struct NodeArgs {
     /// The node: camera, segmenter, clusterer, skeletoniser, surface-variation, pose, executive,
-    /// robot, gripper, record or replay.
+    /// robot, gripper, record, replay or sim.
     name: String,
     /// Region profile (config/regions/<region>.yaml).
     #[arg(long, env = "GARMENTFLOW_PROFILE")]
@@ -54,6 +54,21 @@ pub struct NodeArgs {
     /// gripper: the gripper's serial line (config/gripper.yaml).
     #[arg(long, env = "GARMENTFLOW_GRIPPER")]
     gripper: Option<PathBuf>,
+    /// sim: the simulated cell's layout (config/sim.yaml).
+    #[arg(long, env = "GARMENTFLOW_SIM")]
+    sim: Option<PathBuf>,
+    /// sim: the scene: fd, cr1, cr2, cr3 or cr4.
+    #[arg(long, env = "GARMENTFLOW_SCENARIO")]
+    scenario: Option<String>,
+    /// sim: the scene's seed.
+    #[arg(long, env = "GARMENTFLOW_SEED", default_value_t = 1)]
+    seed: u64,
+    /// sim: one catalogue garment (TS, S1 ... D2, trousers) for every garment of the scene.
+    #[arg(long, env = "GARMENTFLOW_GARMENT")]
+    garment: Option<String>,
+    /// sim: simulated milliseconds per tick.
+    #[arg(long, default_value_t = 20.0)]
+    sim_step_ms: f64,
 }
 
 /// Runs the node; configuration errors exit 1 with one line.
@@ -73,6 +88,11 @@ pub fn run(args: &NodeArgs) -> ExitCode {
         executive: args.executive.clone(),
         robot: args.robot.clone(),
         gripper: args.gripper.clone(),
+        sim: args.sim.clone(),
+        scenario: args.scenario.clone(),
+        seed: args.seed,
+        garment: args.garment.clone(),
+        sim_step: args.sim_step_ms / 1000.0,
     };
     match run_node(&args.name, &settings) {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,164 @@
+//! `garmentflow sim`: the simulated cell outside a dataflow — a scene's MuJoCo model, a rendered
+//! and saved scene, and RGB-D recordings of garments being handled for `garmentflow label`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, Subcommand};
+use garmentflow_sim::garment::{by_name, catalogue};
+use garmentflow_sim::record::{record_garment, RecordPlan};
+use garmentflow_sim::render::{render, Frame};
+use garmentflow_sim::rng::Rng;
+use garmentflow_sim::scenario::Scenario;
+use garmentflow_sim::{CellLayout, SimError};
+use garmentflow_types::png_io::{write_gray16, write_rgb8};
+use garmentflow_types::InputError;
+
+/// Arguments of `garmentflow sim`.
+#[derive(Args)]
+pub struct SimArgs {
+    /// The cell layout.
+    #[arg(long, env = "GARMENTFLOW_SIM", default_value = "config/sim.yaml", global = true)]
+    layout: PathBuf,
+    #[command(subcommand)]
+    command: SimCommand,
+}
+
+/// Which scene.
+#[derive(Args)]
+struct SceneChoice {
+    /// fd, cr1, cr2, cr3 or cr4.
+    #[arg(long, default_value = "fd")]
+    scenario: String,
+    /// The scene's seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// One catalogue garment for every garment of the scene.
+    #[arg(long)]
+    garment: Option<String>,
+}
+
+#[derive(Subcommand)]
+enum SimCommand {
+    /// Print the scene's MuJoCo model (MJCF), e.g. to open it in MuJoCo's `simulate`.
+    World(SceneChoice),
+    /// Build and settle a scene; write its camera frame (rgb/, depth/), camera.yaml and its saved
+    /// state (state.json) to a folder.
+    Scene {
+        #[command(flatten)]
+        scene: SceneChoice,
+        /// The folder to write.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Record garments being handled: <output>/<garment>/{rgb,depth}/<frame>.png and
+    /// <output>/camera.yaml, the input of `garmentflow label`.
+    Record {
+        /// The folder to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Catalogue garments to record (default: all of them).
+        #[arg(long, value_delimiter = ',')]
+        garments: Vec<String>,
+        /// Frames per garment.
+        #[arg(long, default_value_t = 60)]
+        frames: usize,
+        /// Frames per simulated second.
+        #[arg(long, default_value_t = 5.0)]
+        fps: f64,
+        /// Seed of the drops and the handling.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+}
+
+#[derive(Debug)]
+enum Failure {
+    Input(InputError),
+    Sim(SimError),
+}
+
+impl From<SimError> for Failure {
+    fn from(e: SimError) -> Self {
+        Failure::Sim(e)
+    }
+}
+
+impl From<InputError> for Failure {
+    fn from(e: InputError) -> Self {
+        Failure::Input(e)
+    }
+}
+
+impl std::fmt::Display for Failure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Failure::Input(e) => e.fmt(f),
+            Failure::Sim(e) => e.fmt(f),
+        }
+    }
+}
+
+fn write_frame(dir: &Path, name: &str, frame: &Frame) -> Result<(), Failure> {
+    for sub in ["rgb", "depth"] {
+        std::fs::create_dir_all(dir.join(sub)).map_err(|e| InputError::new(dir.join(sub), e.to_string()))?;
+    }
+    write_rgb8(&dir.join("rgb").join(format!("{name}.png")), frame.width, frame.height, &frame.rgb)?;
+    write_gray16(&dir.join("depth").join(format!("{name}.png")), frame.width, frame.height, &frame.depth)?;
+    Ok(())
+}
+
+fn copy_camera(layout: &CellLayout, dir: &Path) -> Result<(), Failure> {
+    std::fs::create_dir_all(dir).map_err(|e| InputError::new(dir, e.to_string()))?;
+    let source = layout.source.parent().unwrap_or(Path::new(".")).join("camera.yaml");
+    std::fs::copy(&source, dir.join("camera.yaml")).map_err(|e| InputError::new(&source, e.to_string()))?;
+    Ok(())
+}
+
+fn run_command(args: &SimArgs) -> Result<(), Failure> {
+    let layout = CellLayout::from_yaml_file(&args.layout)?;
+    match &args.command {
+        SimCommand::World(s) => {
+            let cell = Scenario::named(&s.scenario, s.seed, s.garment.as_deref())?.build(&layout)?;
+            print!("{}", cell.mjcf());
+        }
+        SimCommand::Scene { scene: s, output } => {
+            let cell = Scenario::named(&s.scenario, s.seed, s.garment.as_deref())?.build(&layout)?;
+            let frame = render(&cell, &mut Rng::new(s.seed));
+            copy_camera(&layout, output)?;
+            write_frame(output, "000000", &frame)?;
+            let state = serde_json::to_string(&cell.save()).map_err(|e| SimError::State(e.to_string()))?;
+            std::fs::write(output.join("state.json"), state).map_err(|e| InputError::new(output, e.to_string()))?;
+            println!("scene {} seed {} written to {} (t = {:.2} s)", s.scenario, s.seed, output.display(), cell.time());
+        }
+        SimCommand::Record { output, garments, frames, fps, seed } => {
+            let specs = if garments.is_empty() {
+                catalogue()
+            } else {
+                garments
+                    .iter()
+                    .map(|g| by_name(g).ok_or_else(|| SimError::Command(format!("no garment `{g}` in the catalogue"))))
+                    .collect::<Result<Vec<_>, _>>()?
+            };
+            copy_camera(&layout, output)?;
+            for (i, spec) in specs.iter().enumerate() {
+                let dir = output.join(&spec.name);
+                let plan = RecordPlan { frames: *frames, fps: *fps, seed: seed.wrapping_add(i as u64) };
+                record_garment(&layout, spec, plan, |k, frame| write_frame(&dir, &format!("{k:06}"), frame))?;
+                println!("{}: {frames} frames in {}", spec.name, dir.display());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Runs the subcommand; bad input exits 1 with one line.
+pub fn run(args: &SimArgs) -> ExitCode {
+    match run_command(args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}

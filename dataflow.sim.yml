@@ -1,0 +1,104 @@
+# The garment cell in simulation: `dora run dataflow.sim.yml` (or `dora up` + `dora start`).
+# The same graph as dataflow.yml with one `sim` node (crates/sim: MuJoCo cloth, a virtual D435i,
+# the UR5's kinematics and a parallel gripper, laid out by config/sim.yaml) in place of the
+# camera, robot and gripper nodes; tests/dataflows.rs checks that everything else is the same.
+# GARMENTFLOW_SCENARIO picks the scene (fd, cr1 ... cr4), GARMENTFLOW_SEED its seed, and
+# GARMENTFLOW_GARMENT (optional) one catalogue garment (TS, S1 ... D2).
+nodes:
+  - id: sim
+    build: cargo build --release -p garmentflow
+    path: target/release/garmentflow
+    args: node sim
+    env:
+      GARMENTFLOW_SIM: config/sim.yaml
+      GARMENTFLOW_ROBOT: config/robot.yaml
+      GARMENTFLOW_EXECUTIVE: config/executive.yaml
+      GARMENTFLOW_SCENARIO: fd
+      GARMENTFLOW_SEED: 1
+    inputs:
+      tick: dora/timer/millis/20      # each tick advances the physics by 20 ms
+      robot_command: {source: executive/robot_command, queue_size: 16}
+      gripper_command: {source: executive/gripper_command, queue_size: 16}
+    outputs:
+      - image
+      - depth
+      - robot_state
+      - gripper_state
+      - outcome
+
+  - id: segmenter
+    build: cargo build --release -p garmentflow
+    path: target/release/garmentflow
+    args: node segmenter
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
+    env: &cell
+      GARMENTFLOW_PROFILE: config/regions/collar.yaml
+      GARMENTFLOW_CAMERA: config/camera.yaml
+    inputs:
+      image: {source: sim/image, queue_size: 1}
+      depth: {source: sim/depth, queue_size: 1}
+    outputs:
+      - mask
+
+  - id: clusterer
+    path: target/release/garmentflow
+    args: node clusterer
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
+    env: *cell
+    inputs:
+      mask: {source: segmenter/mask, queue_size: 2}
+    outputs:
+      - region
+
+  - id: skeletoniser
+    path: target/release/garmentflow
+    args: node skeletoniser
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
+    env: *cell
+    inputs:
+      region: {source: clusterer/region, queue_size: 2}
+    outputs:
+      - centre
+      - skeleton
+
+  - id: surface-variation
+    path: target/release/garmentflow
+    args: node surface-variation
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
+    env: *cell
+    inputs:
+      depth: {source: sim/depth, queue_size: 4}
+      region: {source: clusterer/region, queue_size: 4}
+      centre: {source: skeletoniser/centre, queue_size: 4}
+    outputs:
+      - grasp_region
+
+  - id: pose
+    path: target/release/garmentflow
+    args: node pose
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
+    env: *cell
+    inputs:
+      grasp_region: {source: surface-variation/grasp_region, queue_size: 2}
+    outputs:
+      - grasp_pose
+
+  - id: executive
+    path: target/release/garmentflow
+    args: node executive
+    env:
+      GARMENTFLOW_EXECUTIVE: config/executive.yaml
+    inputs:
+      tick: dora/timer/millis/50      # config/executive.yaml: tick_hz 20
+      grasp_pose: {source: pose/grasp_pose, queue_size: 1}
+      robot_state: {source: sim/robot_state, queue_size: 1}
+      gripper_state: {source: sim/gripper_state, queue_size: 1}
+    outputs:
+      - robot_command
+      - gripper_command
+      - status

@@ -1,0 +1,116 @@
+//! The whole of `dataflow.sim.yml` under the real dora CLI: the simulated cell (a folded shirt),
+//! the real perception (HSV on the rendered blue collar), the behaviour tree and MuJoCo physics.
+//! The tree must run through the grasp, the lift-check and the hang and succeed, and the physics
+//! must agree that the collar was grasped and lifted 0.4 m.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use dora_node_api::Parameter;
+use garmentflow_nodes::recording::read_recording;
+use serde_yaml::{Mapping, Value};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+/// `dataflow.sim.yml` run from the test binary, with absolute configuration paths and a recorder.
+fn dataflow(dir: &Path) -> PathBuf {
+    let root = repo();
+    let bin = env!("CARGO_BIN_EXE_garmentflow");
+    let doc: Value = serde_yaml::from_str(&std::fs::read_to_string(root.join("dataflow.sim.yml")).unwrap()).unwrap();
+    let mut nodes = doc["nodes"].as_sequence().unwrap().clone();
+    for node in &mut nodes {
+        let m = node.as_mapping_mut().unwrap();
+        m.remove("build");
+        m.insert("path".into(), bin.into());
+        if let Some(env) = m.get_mut("env").and_then(Value::as_mapping_mut) {
+            for (key, value) in env.iter_mut() {
+                let rel = value.as_str().unwrap_or_default();
+                if key.as_str().is_some_and(|k| k != "GARMENTFLOW_SCENARIO") && rel.starts_with("config/") {
+                    *value = root.join(rel).display().to_string().into();
+                }
+            }
+        }
+    }
+    let recorder = format!(
+        "id: record\npath: {bin}\nargs: node record --output {}\ninputs:\n  executive.status: executive/status\n  sim.outcome: sim/outcome\n",
+        dir.join("run.mcap").display()
+    );
+    nodes.push(serde_yaml::from_str(&recorder).unwrap());
+    let mut out = Mapping::new();
+    out.insert("nodes".into(), Value::Sequence(nodes));
+    let path = dir.join("dataflow.sim.yml");
+    std::fs::write(&path, serde_yaml::to_string(&out).unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_tree() {
+    let dir = std::env::temp_dir().join(format!("gf-dora-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let flow = dataflow(&dir);
+    let out = Command::new("dora")
+        // The tree takes ~20 s of simulated time; the margin is for a loaded machine.
+        .args(["run", "--stop-after", "75s"])
+        .arg(&flow)
+        .current_dir(&dir)
+        .output()
+        .expect("the dora CLI (pip install dora-rs-cli==1.1.0; .ci/run installs it)");
+    let logs = format!("{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "dora run failed:\n{logs}");
+
+    let messages = read_recording(&dir.join("run.mcap")).unwrap();
+    let statuses: Vec<_> = messages.iter().filter(|m| m.topic == "executive/status").collect();
+    let mut visited: Vec<String> = Vec::new();
+    for s in &statuses {
+        if let Some(Parameter::ListString(active)) = s.metadata.get("active") {
+            for a in active {
+                if visited.last() != Some(a) {
+                    visited.push(a.clone());
+                }
+            }
+        }
+    }
+    let order = [
+        "Perceive",
+        "PreGrasp",
+        "Insert",
+        "Grasp",
+        "Lift",
+        "RegionLeftTable",
+        "ToWaypoint",
+        "OverHook",
+        "OntoHook",
+        "Release",
+        "Retreat",
+        "ReturnHome",
+    ];
+    let mut at = 0;
+    for name in &visited {
+        if at < order.len() && name == order[at] {
+            at += 1;
+        }
+    }
+    assert_eq!(at, order.len(), "the tree's nodes in order; visited {visited:?}\n{logs}");
+    let phase = |m: &dora_node_api::MetadataParameters| match m.get("phase") {
+        Some(Parameter::String(s)) => s.clone(),
+        _ => String::new(),
+    };
+    assert_eq!(phase(&statuses.last().unwrap().metadata), "succeeded", "visited {visited:?}");
+
+    // The physics' own account: the collar was held between the pads and lifted 0.4 m.
+    let outcomes: Vec<_> = messages.iter().filter(|m| m.topic == "sim/outcome").collect();
+    let flag = |m: &dora_node_api::MetadataParameters, k: &str| matches!(m.get(k), Some(Parameter::Bool(true)));
+    assert!(outcomes.iter().any(|o| flag(&o.metadata, "grasped")), "the sim never saw the collar lifted\n{logs}");
+    // Outcomes are stamped with simulated time, which only moves forward.
+    let times: Vec<f64> = outcomes
+        .iter()
+        .filter_map(|o| match o.metadata.get("sim_time") {
+            Some(Parameter::Float(t)) => Some(*t),
+            _ => None,
+        })
+        .collect();
+    assert!(times.windows(2).all(|w| w[1] > w[0]) && times.len() > 100, "{} outcomes", times.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}

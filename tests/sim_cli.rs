@@ -1,0 +1,78 @@
+//! `garmentflow sim`: scenes, their MuJoCo model, and recordings that `garmentflow label` turns
+//! into a dataset (the simulated counterpart of the paper's painted-collar videos).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+fn garmentflow(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_garmentflow")).args(args).current_dir(repo()).output().unwrap()
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("gf-sim-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn recorded_garments_become_a_labelled_dataset() {
+    let rec = temp("rec");
+    let out = garmentflow(&["sim", "record", "-o", rec.to_str().unwrap(), "--garments", "TS,C1", "--frames", "3"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for g in ["TS", "C1"] {
+        assert_eq!(std::fs::read_dir(rec.join(g).join("rgb")).unwrap().count(), 3);
+        assert_eq!(std::fs::read_dir(rec.join(g).join("depth")).unwrap().count(), 3);
+    }
+    let ds = temp("ds");
+    let out = garmentflow(&["label", rec.to_str().unwrap(), "-o", ds.to_str().unwrap(), "--unseen", "C1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ds.join("manifest.json")).unwrap()).unwrap();
+    // Every frame shows the blue collar: none is left out for lack of a region.
+    assert_eq!(manifest["samples"].as_array().unwrap().len(), 6, "{manifest}");
+    assert_eq!(manifest["skipped"].as_u64(), Some(0));
+    let _ = std::fs::remove_dir_all(&rec);
+    let _ = std::fs::remove_dir_all(&ds);
+}
+
+#[test]
+fn a_scene_is_written_with_its_state_and_its_model_prints() {
+    let dir = temp("scene");
+    let out = garmentflow(&["sim", "scene", "--scenario", "cr2", "--seed", "4", "-o", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["camera.yaml", "rgb/000000.png", "depth/000000.png", "state.json"] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let out = garmentflow(&["sim", "world", "--scenario", "cr2", "--seed", "4"]);
+    let xml = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(xml.matches("<flexcomp").count(), 2, "two garments in the model");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_layouts_and_scenes_are_refused_with_the_reason() {
+    let dir = temp("bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(repo().join("config/sim.yaml")).unwrap();
+    let bad = dir.join("sim.yaml");
+    std::fs::write(&bad, text.replace("timestep: 0.008", "timestep: 0.5")).unwrap();
+    std::fs::copy(repo().join("config/camera.yaml"), dir.join("camera.yaml")).unwrap();
+    let out = garmentflow(&["sim", "--layout", bad.to_str().unwrap(), "world"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(err.contains("sim.yaml:") && err.contains("timestep"), "{err}");
+    std::fs::write(&bad, text.replace("fps: 15", "fps: 15\nspeed_up: 2")).unwrap();
+    let err =
+        String::from_utf8_lossy(&garmentflow(&["sim", "--layout", bad.to_str().unwrap(), "world"]).stderr).to_string();
+    assert!(err.contains("speed_up"), "{err}");
+    let out = garmentflow(&["sim", "world", "--scenario", "cr9"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scenario `cr9`"));
+    let out = garmentflow(&["sim", "record", "-o", dir.to_str().unwrap(), "--garments", "kilt"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no garment `kilt`"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
