@@ -21,6 +21,9 @@
 //! | `robot_state` | as the robot node's `state` | |
 //! | `gripper_state` | as the gripper node's `state` | |
 //! | `outcome` | UInt8, empty | `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung` |
+//!
+//! Changes of the outcome are logged; `GARMENTFLOW_SIM_TRACE=1` also logs the tool position and
+//! the full grasp and hang outcomes once per simulated second.
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_config::hardware::RobotSettings;
