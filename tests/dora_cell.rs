@@ -5,17 +5,17 @@
 //! through perceive → pre-grasp → insert → grasp → lift → lift-check, recover, retry, and give up
 //! after its attempts, and it must say why.
 
+#[path = "support/dora.rs"]
+mod support;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
 use dora_node_api::Parameter;
 use garmentflow_nodes::recording::read_recording;
-use serde_yaml::{Mapping, Value};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
-}
+use serde_yaml::Value;
+use support::{in_order, repo, run_dora, visited, write_with_recorder};
 
 /// A running peer and the lines it printed (`key value`).
 struct Peer {
@@ -112,16 +112,7 @@ fn dataflow(dir: &Path, ur: &Peer, gripper: &Peer) -> PathBuf {
             }
         }
     }
-    let recorder = format!(
-        "id: record\npath: {bin}\nargs: node record --output {}\ninputs:\n  executive.status: executive/status\n  robot.state: robot/state\n",
-        dir.join("run.mcap").display()
-    );
-    nodes.push(serde_yaml::from_str(&recorder).unwrap());
-    let mut out = Mapping::new();
-    out.insert("nodes".into(), Value::Sequence(nodes));
-    let path = dir.join("dataflow.yml");
-    std::fs::write(&path, serde_yaml::to_string(&out).unwrap()).unwrap();
-    path
+    write_with_recorder(nodes, dir, &["executive/status", "robot/state"], "dataflow.yml")
 }
 
 #[test]
@@ -131,14 +122,7 @@ fn the_hardware_dataflow_runs_the_tree_against_the_protocol_peers() {
     let ur = Peer::start(&["peer", "ur"], 2);
     let gripper = Peer::start(&["peer", "gripper", "--object-width", "0.003"], 1);
     let flow = dataflow(&dir, &ur, &gripper);
-    let out = Command::new("dora")
-        .args(["run", "--stop-after", "45s"])
-        .arg(&flow)
-        .current_dir(&dir)
-        .output()
-        .expect("the dora CLI (pip install dora-rs-cli==1.1.0; .ci/run installs it)");
-    let logs = format!("{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "dora run failed:\n{logs}");
+    let logs = run_dora(&flow, &dir, "45s");
 
     let messages = read_recording(&dir.join("run.mcap")).unwrap();
     let text = |m: &dora_node_api::MetadataParameters, k: &str| match m.get(k) {
@@ -147,16 +131,9 @@ fn the_hardware_dataflow_runs_the_tree_against_the_protocol_peers() {
     };
     let statuses: Vec<_> = messages.iter().filter(|m| m.topic == "executive/status").collect();
     assert!(!statuses.is_empty(), "no status recorded:\n{logs}");
-    let mut visited: Vec<String> = Vec::new();
+    let visited = visited(&statuses);
     let mut max_attempt = 0;
     for s in &statuses {
-        if let Some(Parameter::ListString(active)) = s.metadata.get("active") {
-            for a in active {
-                if visited.last() != Some(a) {
-                    visited.push(a.clone());
-                }
-            }
-        }
         if let Some(Parameter::Integer(a)) = s.metadata.get("attempt") {
             max_attempt = max_attempt.max(*a);
         }
@@ -172,12 +149,7 @@ fn the_hardware_dataflow_runs_the_tree_against_the_protocol_peers() {
     let phase = text(&last.metadata, "phase");
     let attempt_order =
         ["Perceive", "PreGrasp", "Insert", "Grasp", "Lift", "RegionLeftTable", "OpenToRetry", "RetreatHome"];
-    let mut at = 0;
-    for name in &visited {
-        if at < attempt_order.len() && name == attempt_order[at] {
-            at += 1;
-        }
-    }
+    let at = in_order(&visited, &attempt_order);
     assert_eq!(
         at,
         attempt_order.len(),

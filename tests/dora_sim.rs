@@ -3,16 +3,15 @@
 //! The tree must run through the grasp, the lift-check and the hang and succeed, and the physics
 //! must agree that the collar was grasped and lifted 0.4 m.
 
+#[path = "support/dora.rs"]
+mod support;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use dora_node_api::Parameter;
 use garmentflow_nodes::recording::read_recording;
-use serde_yaml::{Mapping, Value};
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
-}
+use serde_yaml::Value;
+use support::{in_order, repo, run_dora, visited, write_with_recorder};
 
 /// `dataflow.sim.yml` run from the test binary, with absolute configuration paths and a recorder.
 fn dataflow(dir: &Path) -> PathBuf {
@@ -33,16 +32,7 @@ fn dataflow(dir: &Path) -> PathBuf {
             }
         }
     }
-    let recorder = format!(
-        "id: record\npath: {bin}\nargs: node record --output {}\ninputs:\n  executive.status: executive/status\n  sim.outcome: sim/outcome\n",
-        dir.join("run.mcap").display()
-    );
-    nodes.push(serde_yaml::from_str(&recorder).unwrap());
-    let mut out = Mapping::new();
-    out.insert("nodes".into(), Value::Sequence(nodes));
-    let path = dir.join("dataflow.sim.yml");
-    std::fs::write(&path, serde_yaml::to_string(&out).unwrap()).unwrap();
-    path
+    write_with_recorder(nodes, dir, &["executive/status", "sim/outcome"], "dataflow.sim.yml")
 }
 
 #[test]
@@ -50,28 +40,12 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
     let dir = std::env::temp_dir().join(format!("gf-dora-sim-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let flow = dataflow(&dir);
-    let out = Command::new("dora")
-        // The tree takes ~20 s of simulated time; the margin is for a loaded machine.
-        .args(["run", "--stop-after", "75s"])
-        .arg(&flow)
-        .current_dir(&dir)
-        .output()
-        .expect("the dora CLI (pip install dora-rs-cli==1.1.0; .ci/run installs it)");
-    let logs = format!("{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success(), "dora run failed:\n{logs}");
+    // The tree takes ~20 s of simulated time; the margin is for a loaded machine.
+    let logs = run_dora(&flow, &dir, "75s");
 
     let messages = read_recording(&dir.join("run.mcap")).unwrap();
     let statuses: Vec<_> = messages.iter().filter(|m| m.topic == "executive/status").collect();
-    let mut visited: Vec<String> = Vec::new();
-    for s in &statuses {
-        if let Some(Parameter::ListString(active)) = s.metadata.get("active") {
-            for a in active {
-                if visited.last() != Some(a) {
-                    visited.push(a.clone());
-                }
-            }
-        }
-    }
+    let visited = visited(&statuses);
     let order = [
         "Perceive",
         "PreGrasp",
@@ -86,12 +60,7 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
         "Retreat",
         "ReturnHome",
     ];
-    let mut at = 0;
-    for name in &visited {
-        if at < order.len() && name == order[at] {
-            at += 1;
-        }
-    }
+    let at = in_order(&visited, &order);
     assert_eq!(at, order.len(), "the tree's nodes in order; visited {visited:?}\n{logs}");
     let phase = |m: &dora_node_api::MetadataParameters| match m.get("phase") {
         Some(Parameter::String(s)) => s.clone(),

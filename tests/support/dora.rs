@@ -1,0 +1,71 @@
+//! What the dataflow tests share: writing a dataflow with a recorder added, running it under the
+//! real dora CLI, and reading the executive's path through the tree from the recording.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use dora_node_api::Parameter;
+use garmentflow_nodes::recording::Recorded;
+use serde_yaml::{Mapping, Value};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+/// Writes `nodes` plus a recorder of `topics` (`node/output`, into `<dir>/run.mcap`) as
+/// `<dir>/<name>`.
+pub fn write_with_recorder(mut nodes: Vec<Value>, dir: &Path, topics: &[&str], name: &str) -> PathBuf {
+    let bin = env!("CARGO_BIN_EXE_garmentflow");
+    let inputs: String = topics.iter().map(|t| format!("  {}: {t}\n", t.replace('/', "."))).collect();
+    let recorder = format!(
+        "id: record\npath: {bin}\nargs: node record --output {}\ninputs:\n{inputs}",
+        dir.join("run.mcap").display()
+    );
+    nodes.push(serde_yaml::from_str(&recorder).unwrap());
+    let mut out = Mapping::new();
+    out.insert("nodes".into(), Value::Sequence(nodes));
+    let path = dir.join(name);
+    std::fs::write(&path, serde_yaml::to_string(&out).unwrap()).unwrap();
+    path
+}
+
+/// Runs `dora run --stop-after <stop_after> <flow>` in `dir`, asserts it succeeded, and returns
+/// its output.
+pub fn run_dora(flow: &Path, dir: &Path, stop_after: &str) -> String {
+    let out = Command::new("dora")
+        .args(["run", "--stop-after", stop_after])
+        .arg(flow)
+        .current_dir(dir)
+        .output()
+        .expect("the dora CLI (pip install dora-rs-cli==1.1.0; .ci/run installs it)");
+    let logs = format!("{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "dora run failed:\n{logs}");
+    logs
+}
+
+/// The tree's active leaves over the recorded statuses, each run of the same leaf once.
+pub fn visited(statuses: &[&Recorded]) -> Vec<String> {
+    let mut visited: Vec<String> = Vec::new();
+    for s in statuses {
+        if let Some(Parameter::ListString(active)) = s.metadata.get("active") {
+            for a in active {
+                if visited.last() != Some(a) {
+                    visited.push(a.clone());
+                }
+            }
+        }
+    }
+    visited
+}
+
+/// How many of `order` appear in `visited` in that order.
+pub fn in_order(visited: &[String], order: &[&str]) -> usize {
+    let mut at = 0;
+    for name in visited {
+        if at < order.len() && name == order[at] {
+            at += 1;
+        }
+    }
+    at
+}
