@@ -6,7 +6,6 @@
 # GARMENTFLOW_GARMENT (optional) one catalogue garment (TS, S1 ... D2).
 nodes:
   - id: sim
-    build: cargo build --release -p garmentflow
     path: target/release/garmentflow
     args: node sim
     env:

@@ -99,7 +99,8 @@ pub fn parse_robot_command(m: &MetadataParameters, data: &DoraArray) -> eyre::Re
     Ok(Command::Motion(MotionCommand { id: id_of(m)?, kind, waypoints, duration, flange }))
 }
 
-fn state_metadata(command_id: u64, busy: bool, fault: &Option<String>) -> MetadataParameters {
+/// A device state's metadata (the gripper's; the robot's adds its refusal).
+pub(crate) fn state_metadata(command_id: u64, busy: bool, fault: &Option<String>) -> MetadataParameters {
     let mut m = MetadataParameters::new();
     m.insert(COMMAND_ID.into(), Parameter::Integer(command_id as i64));
     m.insert("busy".into(), Parameter::Bool(busy));
@@ -289,6 +290,28 @@ pub fn check_motion(
     Ok(())
 }
 
+/// A `robot_state` message's metadata: the device keys and the last refused motion (0 / empty:
+/// none), which is reported beside the state rather than as a fault.
+pub(crate) fn robot_state_metadata(
+    command_id: u64,
+    busy: bool,
+    fault: &Option<String>,
+    refused: &Option<(u64, String)>,
+) -> MetadataParameters {
+    let mut m = state_metadata(command_id, busy, fault);
+    let (id, reason) = refused.clone().unwrap_or_default();
+    m.insert("refused_id".into(), Parameter::Integer(id as i64));
+    m.insert("refused".into(), Parameter::String(reason));
+    m
+}
+
+/// A `gripper_command` message back into a command.
+pub fn parse_gripper_command(m: &MetadataParameters, data: &DoraArray) -> eyre::Result<GripperCommand> {
+    let v = floats(data, "gripper_command")?;
+    let [width, force] = v else { eyre::bail!("gripper_command has {} numbers, not 2", v.len()) };
+    Ok(GripperCommand { id: id_of(m)?, width: *width, force: *force })
+}
+
 /// The robot node: commands in (checked against the envelope once more), state out on `tick`.
 pub struct RobotNode {
     settings: RobotSettings,
@@ -368,11 +391,7 @@ impl RobotNode {
     }
 
     fn state_message(&self, command_id: u64, busy: bool, fault: &Option<String>) -> MetadataParameters {
-        let mut m = state_metadata(command_id, busy, fault);
-        let (id, reason) = self.refused.clone().unwrap_or_default();
-        m.insert("refused_id".into(), Parameter::Integer(id as i64));
-        m.insert("refused".into(), Parameter::String(reason));
-        m
+        robot_state_metadata(command_id, busy, fault, &self.refused)
     }
 }
 
@@ -451,9 +470,7 @@ impl Stage for GripperNode {
     fn on_input(&mut self, id: &str, m: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
         match id {
             "command" => {
-                let v = floats(data, "gripper_command")?;
-                let [width, force] = v else { eyre::bail!("gripper_command has {} numbers, not 2", v.len()) };
-                let c = GripperCommand { id: id_of(m)?, width: *width, force: *force };
+                let c = parse_gripper_command(m, data)?;
                 let result = match self.link.device.as_mut() {
                     Some(d) => d.command(c.id, c.width, c.force).map_err(|e| e.to_string()),
                     None => Err("not connected".to_string()),

@@ -33,7 +33,7 @@ use garmentflow_sim::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::{CellLayout, SimCell};
 
-use crate::cell::{check_motion, parse_robot_command};
+use crate::cell::{check_motion, parse_gripper_command, parse_robot_command, robot_state_metadata, state_metadata};
 use crate::message::{depth_metadata, Outbox, Payload, ENCODING};
 use crate::Stage;
 
@@ -70,6 +70,8 @@ pub struct SimNode {
     gripper_error: Option<String>,
     /// The last outcome line logged (one line per change, in `dora logs`).
     logged: String,
+    /// `GARMENTFLOW_SIM_TRACE` is set.
+    trace: bool,
 }
 
 impl SimNode {
@@ -100,6 +102,7 @@ impl SimNode {
             refused: None,
             gripper_error: None,
             logged: String::new(),
+            trace: std::env::var_os("GARMENTFLOW_SIM_TRACE").is_some(),
         })
     }
 
@@ -125,19 +128,10 @@ impl SimNode {
 
     fn send_states(&self, out: &mut Outbox) {
         let arm = self.cell.arm_reading();
-        let mut m = MetadataParameters::new();
-        m.insert("command_id".into(), Parameter::Integer(arm.command_id as i64));
-        m.insert("busy".into(), Parameter::Bool(arm.busy));
-        m.insert("fault".into(), Parameter::String(String::new()));
-        let (id, reason) = self.refused.clone().unwrap_or_default();
-        m.insert("refused_id".into(), Parameter::Integer(id as i64));
-        m.insert("refused".into(), Parameter::String(reason));
+        let m = robot_state_metadata(arm.command_id, arm.busy, &None, &self.refused);
         out.send("robot_state", m, Payload::F64(arm.joints.to_vec()));
         let g = self.cell.gripper_reading();
-        let mut m = MetadataParameters::new();
-        m.insert("command_id".into(), Parameter::Integer(g.command_id as i64));
-        m.insert("busy".into(), Parameter::Bool(g.busy));
-        m.insert("fault".into(), Parameter::String(self.gripper_error.clone().unwrap_or_default()));
+        let m = state_metadata(g.command_id, g.busy, &self.gripper_error);
         out.send("gripper_state", m, Payload::F64(vec![g.width]));
     }
 
@@ -153,7 +147,7 @@ impl SimNode {
         self.frames += 1;
         // What the physics says happened, for logs and benchmarks (never read by the tree).
         let g = self.cell.grasp_outcome(self.lift_height);
-        let hangs: Vec<_> = (0..self.cell.garments().len()).map(|i| self.cell.hang_outcome(i)).collect();
+        let hangs = self.cell.hang_outcomes();
         let hung = hangs.iter().any(|h| h.success);
         let on_rod = hangs.iter().map(|h| h.on_rod).sum::<usize>();
         let mut m = MetadataParameters::new();
@@ -174,7 +168,7 @@ impl SimNode {
                 if g.success { ", lifted: grasp succeeded" } else { "" }
             ),
         };
-        if std::env::var_os("GARMENTFLOW_SIM_TRACE").is_some() && self.frames.is_multiple_of(15) {
+        if self.trace && self.frames.is_multiple_of(15) {
             eprintln!(
                 "sim trace: t {:.2} tool {:.3?} {g:?} {hangs:?}",
                 self.cell.time(),
@@ -198,13 +192,8 @@ impl Stage for SimNode {
                 }
             }
             "gripper_command" => {
-                let v: &[f64] = data.try_into().map_err(|e| eyre::eyre!("gripper_command is not Float64: {e}"))?;
-                let [width, force] = v else { eyre::bail!("gripper_command has {} numbers, not 2", v.len()) };
-                let id = match m.get("command_id") {
-                    Some(Parameter::Integer(i)) if *i >= 0 => *i as u64,
-                    _ => eyre::bail!("gripper_command lacks a non-negative `command_id`"),
-                };
-                self.gripper_error = self.cell.command_gripper(id, *width, *force).err().map(|e| e.to_string());
+                let c = parse_gripper_command(m, data)?;
+                self.gripper_error = self.cell.command_gripper(c.id, c.width, c.force).err().map(|e| e.to_string());
             }
             "tick" => {
                 let end = self.cell.time() + self.period;

@@ -251,14 +251,7 @@ impl SimCell {
 
     /// The current position of every vertex of garment `g`, base frame.
     pub fn vertices(&self, g: usize) -> Vec<[f64; 3]> {
-        let garment = &self.garments[g];
-        let q = self.data.qpos();
-        garment
-            .qpos
-            .iter()
-            .zip(&garment.origin)
-            .map(|(&a, o)| [o[0] + q[a], o[1] + q[a + 1], o[2] + q[a + 2]])
-            .collect()
+        (0..self.garments[g].qpos.len()).map(|v| self.vertices_one(g, v)).collect()
     }
 
     fn set_vertex(&mut self, g: usize, v: usize, p: [f64; 3], velocity: [f64; 3]) {
@@ -568,6 +561,16 @@ impl SimCell {
     /// touch the table: the rod is lower than a garment is long, since the arm cannot carry a
     /// collar higher (see `config/sim.yaml`).
     pub fn hang_outcome(&self, g: usize) -> HangOutcome {
+        self.hang_with_energy(g, self.garment_kinetic_energy())
+    }
+
+    /// [`SimCell::hang_outcome`] for every garment, the kinetic energy summed once.
+    pub fn hang_outcomes(&self) -> Vec<HangOutcome> {
+        let energy = self.garment_kinetic_energy();
+        (0..self.garments.len()).map(|g| self.hang_with_energy(g, energy)).collect()
+    }
+
+    fn hang_with_energy(&self, g: usize, energy: f64) -> HangOutcome {
         let (a, b) = self.layout.rod();
         let (a, b) = (Vector3::from(a), Vector3::from(b));
         // The rod is a square bar: its corners lie √2 × half-thickness from the axis.
@@ -578,7 +581,6 @@ impl SimCell {
         let lowest = vertices.iter().map(|p| p[2]).fold(f64::MAX, f64::min) - table;
         let raised = vertices.iter().filter(|p| p[2] - table > RAISED).count() as f64 / vertices.len().max(1) as f64;
         let held = self.state.grip.iter().any(|h| h.garment == g);
-        let energy = self.garment_kinetic_energy();
         let success = !held && on_rod > 0 && raised >= 0.5 && energy < 0.05;
         HangOutcome { on_rod, lowest, raised, held, energy, success }
     }

@@ -3,8 +3,8 @@
 //! The scene, in the robot base frame (metres, z up): the table top is the plane `z = table_z`
 //! (an infinite plane for contacts, the configured rectangle for the camera); the peg is a post
 //! with a horizontal rod (square bars); the gripper is a mocap body placed at the flange every step with two
-//! position-controlled fingers sliding along the tool's X; the arm's links are mocap capsules
-//! placed from the same UR kinematics the executive uses (visual only: they do not collide); each
+//! position-controlled fingers sliding along the tool's X (the arm's links are not in the MJCF:
+//! they would not collide with anything; the camera draws them from the UR kinematics); each
 //! garment is a MuJoCo flex (one body with three slide joints per vertex, inextensible edges).
 
 use std::fmt::Write as _;
@@ -82,6 +82,8 @@ pub struct CellLayout {
     pub source: PathBuf,
     /// The virtual D435i.
     pub camera: CameraModel,
+    /// The camera file it was read from.
+    pub camera_file: PathBuf,
     /// Physics step, seconds.
     pub timestep: f64,
     /// The table.
@@ -154,6 +156,7 @@ impl CellLayout {
         Ok(Self {
             source: path.to_path_buf(),
             camera,
+            camera_file: camera_path,
             timestep: raw.timestep,
             table: raw.table,
             peg: raw.peg,
@@ -197,8 +200,6 @@ pub mod names {
     pub const FINGERS: [&str; 2] = ["finger_left", "finger_right"];
     /// The fingers' actuators.
     pub const FINGER_ACTUATORS: [&str; 2] = ["drive_left", "drive_right"];
-    /// The arm link mocap bodies.
-    pub const LINKS: [&str; 6] = ["link1", "link2", "link3", "link4", "link5", "link6"];
     /// The flex of garment `i`.
     pub fn garment(i: usize) -> String {
         format!("garment{i}")
@@ -268,13 +269,6 @@ pub fn mjcf(layout: &CellLayout, garments: &[PlacedGarment]) -> String {
         p.radius,
         p.friction
     );
-    // The arm's links, visual only.
-    for name in names::LINKS {
-        let _ = writeln!(
-            x,
-            "    <body name=\"{name}\" mocap=\"true\"><geom type=\"capsule\" size=\"0.04 0.04\" contype=\"0\" conaffinity=\"0\" rgba=\"0.7 0.7 0.75 1\"/></body>"
-        );
-    }
     // The gripper: the palm (no contacts), two fingers with pads at the tips.
     let palm_len = g.tool_length - g.finger_length;
     let finger_z = palm_len + g.finger_length / 2.0;

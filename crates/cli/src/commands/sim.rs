@@ -110,8 +110,8 @@ fn write_frame(dir: &Path, name: &str, frame: &Frame) -> Result<(), Failure> {
 
 fn copy_camera(layout: &CellLayout, dir: &Path) -> Result<(), Failure> {
     std::fs::create_dir_all(dir).map_err(|e| InputError::new(dir, e.to_string()))?;
-    let source = layout.source.parent().unwrap_or(Path::new(".")).join("camera.yaml");
-    std::fs::copy(&source, dir.join("camera.yaml")).map_err(|e| InputError::new(&source, e.to_string()))?;
+    let source = &layout.camera_file;
+    std::fs::copy(source, dir.join("camera.yaml")).map_err(|e| InputError::new(source, e.to_string()))?;
     Ok(())
 }
 
