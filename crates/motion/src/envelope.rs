@@ -189,15 +189,17 @@ impl Envelope {
         if seconds.is_nan() || seconds <= 0.0 {
             return Err(Refusal::TooFast { what: "move".into(), speed: f64::INFINITY, limit: 0.0 });
         }
+        // Paths are timed to run exactly at a limit; rounding must not refuse them.
+        let over = |speed: f64, limit: f64| speed > limit * (1.0 + 1e-9);
         for i in 0..6 {
             let speed = (to[i] - from[i]).abs() / seconds;
-            if speed > self.max_joint_speed {
+            if over(speed, self.max_joint_speed) {
                 return Err(Refusal::TooFast { what: format!("joint {}", i + 1), speed, limit: self.max_joint_speed });
             }
         }
         let (a, b) = (self.tcp(&model.forward(from)), self.tcp(&model.forward(to)));
         let speed = (b - a).norm() / seconds;
-        if speed > self.max_linear_speed {
+        if over(speed, self.max_linear_speed) {
             return Err(Refusal::TooFast { what: "tool".into(), speed, limit: self.max_linear_speed });
         }
         Ok(())
