@@ -69,6 +69,9 @@
       <!-- Let the collar drop off the open fingers before they go back up past it. -->
       <Sleep name="LetGo" msec="1000"/>
       <MoveLinear name="Retreat" target="{over_hook}" speed="{carry_speed}"/>
+      <!-- Home the way the garment came: back over the rod to the waypoint, so that the arm's
+           path home does not brush the garment now draped along the rod. -->
+      <MoveLinear name="BackOverRod" target="{waypoint}" speed="{carry_speed}"/>
       <MoveToJoints name="ReturnHome" joints="{home}" speed="{joint_speed}"/>
     </Sequence>
   </BehaviorTree>

@@ -179,7 +179,8 @@ fn a_garment_laid_over_the_rod_hangs_on_it_and_one_dropped_beside_it_does_not() 
 #[test]
 fn a_garment_carried_across_the_peg_and_released_hangs_on_it() {
     // The hanging tree's motions with config/executive.yaml's poses: to the waypoint in front of
-    // the rod, a second to settle, across the rod, down onto the hook beyond it, release, up.
+    // the rod, a second to settle, across the rod, down onto the hook beyond it, release, up and
+    // back over the rod; the shirt is still on the rod 3 s later.
     let l = layout();
     let mut cell = Scenario::named("fd", 2, None).unwrap().build(&l).unwrap();
     let p = region_vertex(&cell);
@@ -194,7 +195,8 @@ fn a_garment_carried_across_the_peg_and_released_hangs_on_it() {
     cell.command_gripper(2, 0.085, 40.0).unwrap();
     cell.advance(1.0);
     script::move_to(&mut cell, 7, over, 0.0, 0.15).unwrap();
-    cell.advance(1.5);
+    script::move_to(&mut cell, 8, waypoint, 0.0, 0.15).unwrap();
+    cell.advance(3.0);
     let h = cell.hang_outcome(0);
     assert!(h.success, "{h:?}");
 }
