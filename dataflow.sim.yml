@@ -101,3 +101,25 @@ nodes:
       - robot_command
       - gripper_command
       - status
+
+  # The visual log (crates/viz): out/cell.rrd, open it with `rerun out/cell.rrd`; set
+  # GARMENTFLOW_VIZ to rerun+http://127.0.0.1:9876/proxy to watch live in a running viewer.
+  - id: viz
+    path: target/release/garmentflow
+    args: node viz
+    env:
+      GARMENTFLOW_CAMERA: config/camera.yaml
+      GARMENTFLOW_ROBOT: config/robot.yaml
+      GARMENTFLOW_VIZ: out/cell.rrd
+      GARMENTFLOW_VIZ_EVERY: 15        # images of every 15th camera frame (1 Hz at 15 fps)
+    inputs:
+      depth: {source: sim/depth, queue_size: 2}
+      image: {source: sim/image, queue_size: 2}
+      mask: {source: segmenter/mask, queue_size: 2}
+      region: {source: clusterer/region, queue_size: 2}
+      centre: {source: skeletoniser/centre, queue_size: 2}
+      grasp_pose: {source: pose/grasp_pose, queue_size: 2}
+      robot_state: {source: sim/robot_state, queue_size: 4}
+      gripper_state: {source: sim/gripper_state, queue_size: 4}
+      status: {source: executive/status, queue_size: 8}
+      outcome: {source: sim/outcome, queue_size: 8}

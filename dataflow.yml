@@ -120,3 +120,24 @@ nodes:
       command: {source: executive/gripper_command, queue_size: 16}
     outputs:
       - state
+
+  # The visual log (crates/viz): out/cell.rrd, open it with `rerun out/cell.rrd`; set
+  # GARMENTFLOW_VIZ to rerun+http://127.0.0.1:9876/proxy to watch live in a running viewer.
+  - id: viz
+    path: target/release/garmentflow
+    args: node viz
+    env:
+      GARMENTFLOW_CAMERA: config/camera.yaml
+      GARMENTFLOW_ROBOT: config/robot.yaml
+      GARMENTFLOW_VIZ: out/cell.rrd
+      GARMENTFLOW_VIZ_EVERY: 15        # images of every 15th camera frame (1 Hz at 15 fps)
+    inputs:
+      depth: {source: camera/depth, queue_size: 2}
+      image: {source: camera/image, queue_size: 2}
+      mask: {source: segmenter/mask, queue_size: 2}
+      region: {source: clusterer/region, queue_size: 2}
+      centre: {source: skeletoniser/centre, queue_size: 2}
+      grasp_pose: {source: pose/grasp_pose, queue_size: 2}
+      robot_state: {source: robot/state, queue_size: 4}
+      gripper_state: {source: gripper/state, queue_size: 4}
+      status: {source: executive/status, queue_size: 8}

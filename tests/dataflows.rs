@@ -33,11 +33,20 @@ fn garmentflow_nodes_are_wired_with_their_ports() {
                 garmentflow_nodes::ports(name).unwrap_or_else(|| panic!("{file}: unknown node {name}"));
             let mut declared_in = keys(&node["inputs"]);
             declared_in.sort();
-            let mut expected_in: Vec<String> = inputs.iter().map(|s| s.to_string()).collect();
-            expected_in.sort();
-            assert_eq!(declared_in, expected_in, "{file}: inputs of {name}");
-            let declared_out: Vec<&str> =
-                node["outputs"].as_sequence().unwrap().iter().map(|v| v.as_str().unwrap()).collect();
+            if name == "viz" {
+                // The visual log takes whichever of its inputs the dataflow has.
+                for input in &declared_in {
+                    assert!(inputs.contains(&input.as_str()), "{file}: viz has no input {input}");
+                }
+                assert!(declared_in.iter().any(|i| i == "depth"), "{file}: viz without depth");
+            } else {
+                let mut expected_in: Vec<String> = inputs.iter().map(|s| s.to_string()).collect();
+                expected_in.sort();
+                assert_eq!(declared_in, expected_in, "{file}: inputs of {name}");
+            }
+            let declared_out: Vec<&str> = node["outputs"]
+                .as_sequence()
+                .map_or(Vec::new(), |outs| outs.iter().map(|v| v.as_str().unwrap()).collect());
             assert_eq!(declared_out, outputs, "{file}: outputs of {name}");
             seen += 1;
         }
@@ -56,8 +65,9 @@ fn comparable(node: &Value) -> Value {
     n
 }
 
-/// The nodes that act on the cell; a perception-only dataflow leaves them out.
-const ACTING: [&str; 3] = ["executive", "robot", "gripper"];
+/// The nodes that act on the cell, and the visual log that shows them; a perception-only
+/// dataflow leaves them out.
+const ACTING: [&str; 4] = ["executive", "robot", "gripper", "viz"];
 
 #[test]
 fn replay_dataflow_equals_the_hardware_one_but_for_the_camera() {
@@ -100,7 +110,13 @@ fn sim_dataflow_equals_the_hardware_one_but_for_the_simulated_devices() {
             text = text.replace(from, to);
         }
         let expected: Value = serde_yaml::from_str(&text).unwrap();
-        assert_eq!(expected, comparable(b), "node {:?}", a["id"]);
+        let mut b = comparable(b);
+        if b["id"].as_str() == Some("viz") {
+            // The visual log also shows the physics' account, which only the sim has.
+            let inputs = b["inputs"].as_mapping_mut().unwrap();
+            assert!(inputs.remove("outcome").is_some(), "the sim's viz logs the outcome");
+        }
+        assert_eq!(expected, b, "node {:?}", a["id"]);
     }
     // The sim node answers what the executive sends to the robot and gripper.
     let node = sim.iter().find(|n| n["id"].as_str() == Some("sim")).unwrap();

@@ -1,7 +1,7 @@
 //! The whole of `dataflow.sim.yml` under the real dora CLI: the simulated cell (a folded shirt),
 //! the real perception (HSV on the rendered blue collar), the behaviour tree and MuJoCo physics.
 //! The tree must run through the grasp, the lift-check and the hang and succeed, and the physics
-//! must agree that the collar was grasped and lifted 0.4 m.
+//! must agree that the collar was grasped and lifted 0.4 m, and the visual log must hold the run.
 
 #[path = "support/dora.rs"]
 mod support;
@@ -58,6 +58,7 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
         "OntoHook",
         "Release",
         "Retreat",
+        "BackOverRod",
         "ReturnHome",
     ];
     let at = in_order(&visited, &order);
@@ -81,5 +82,14 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
         })
         .collect();
     assert!(times.windows(2).all(|w| w[1] > w[0]) && times.len() > 100, "{} outcomes", times.len());
+
+    // The visual log: a rerun recording of the run with the camera, perception, grasp, tool,
+    // tree and physics, readable by rerun's own decoder.
+    let entities = garmentflow_viz::recorded_entities(&dir.join("out/cell.rrd")).unwrap();
+    for e in
+        ["/world/camera/depth", "/world/camera/mask", "/world/grasp", "/world/tool", "/tree/status", "/sim/outcome"]
+    {
+        assert!(entities.contains(e), "{e} missing from out/cell.rrd: {entities:?}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -12,12 +12,13 @@ use crate::pipeline::{Clusterer, PoseStage, Skeletoniser, SurfaceVariation};
 use crate::recording::{run_replay, Recorder};
 use crate::segmenter::{HsvTag, Learned, MaskFiles};
 use crate::sim::{SimNode, SimSettings};
+use crate::viz::{VizNode, VizSettings};
 use crate::{run_stage, Stage};
 use garmentflow_executive::ExecutiveConfig;
 use garmentflow_segmenter::onnx::OnnxSegmenter;
 
 /// The nodes this binary provides.
-pub const NODES: [&str; 12] = [
+pub const NODES: [&str; 13] = [
     "camera",
     "segmenter",
     "clusterer",
@@ -30,6 +31,7 @@ pub const NODES: [&str; 12] = [
     "record",
     "replay",
     "sim",
+    "viz",
 ];
 
 /// The inputs each node reads and the outputs it sends, as a dataflow must wire them.
@@ -48,6 +50,21 @@ pub fn ports(name: &str) -> Option<(&'static [&'static str], &'static [&'static 
         "sim" => (
             &["tick", "robot_command", "gripper_command"],
             &["image", "depth", "robot_state", "gripper_state", "outcome"],
+        ),
+        "viz" => (
+            &[
+                "depth",
+                "image",
+                "mask",
+                "region",
+                "centre",
+                "grasp_pose",
+                "robot_state",
+                "gripper_state",
+                "status",
+                "outcome",
+            ],
+            &[],
         ),
         _ => return None,
     })
@@ -94,6 +111,10 @@ pub struct NodeSettings {
     pub garment: Option<String>,
     /// sim: simulated time per tick, seconds.
     pub sim_step: f64,
+    /// viz: the `.rrd` file to write or the viewer URL to stream to.
+    pub viz: String,
+    /// viz: log the images of every n-th camera frame.
+    pub viz_every: u64,
 }
 
 fn need<'a>(value: &'a Option<PathBuf>, flag: &str, node: &str) -> eyre::Result<&'a PathBuf> {
@@ -148,6 +169,12 @@ pub fn build_stage(name: &str, s: &NodeSettings) -> eyre::Result<Box<dyn Stage>>
             };
             Box::new(SimNode::open(&settings)?)
         }
+        "viz" => Box::new(VizNode::open(&VizSettings {
+            target: s.viz.clone(),
+            camera: need(&s.camera, "--camera", name)?.clone(),
+            robot: need(&s.robot, "--robot", name)?.clone(),
+            image_every: s.viz_every,
+        })?),
         "record" => Box::new(Recorder::create(need(&s.output, "--output", name)?, s.dataflow.as_deref())?),
         other => eyre::bail!("unknown node `{other}` (this binary provides {})", NODES.join(", ")),
     })

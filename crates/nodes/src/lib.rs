@@ -15,6 +15,7 @@ pub mod pipeline;
 pub mod recording;
 pub mod segmenter;
 pub mod sim;
+pub mod viz;
 
 use std::time::Duration;
 

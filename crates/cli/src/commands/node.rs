@@ -10,7 +10,7 @@ use garmentflow_nodes::{run_node, NodeSettings};
 #[derive(Args)]
 pub struct NodeArgs {
     /// The node: camera, segmenter, clusterer, skeletoniser, surface-variation, pose, executive,
-    /// robot, gripper, record, replay or sim.
+    /// robot, gripper, record, replay, sim or viz.
     name: String,
     /// Region profile (config/regions/<region>.yaml).
     #[arg(long, env = "GARMENTFLOW_PROFILE")]
@@ -69,6 +69,12 @@ pub struct NodeArgs {
     /// sim: simulated milliseconds per tick.
     #[arg(long, default_value_t = 20.0)]
     sim_step_ms: f64,
+    /// viz: the rerun recording to write (.rrd) or a viewer to stream to (rerun+http://...).
+    #[arg(long, env = "GARMENTFLOW_VIZ", default_value = "out/cell.rrd")]
+    viz: String,
+    /// viz: log the images of every n-th camera frame.
+    #[arg(long, env = "GARMENTFLOW_VIZ_EVERY", default_value_t = 5)]
+    viz_every: u64,
 }
 
 /// Runs the node; configuration errors exit 1 with one line.
@@ -93,6 +99,8 @@ pub fn run(args: &NodeArgs) -> ExitCode {
         seed: args.seed,
         garment: args.garment.clone(),
         sim_step: args.sim_step_ms / 1000.0,
+        viz: args.viz.clone(),
+        viz_every: args.viz_every,
     };
     match run_node(&args.name, &settings) {
         Ok(()) => ExitCode::SUCCESS,
