@@ -76,3 +76,41 @@ fn bad_layouts_and_scenes_are_refused_with_the_reason() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("no garment `kilt`"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn grasp_strategies_are_scored_by_the_physics_on_the_same_scenes() {
+    let json = temp("grasping").with_extension("json");
+    let out = garmentflow(&[
+        "eval",
+        "grasping",
+        "--scenarios",
+        "fd",
+        "--scenes",
+        "2",
+        "--strategies",
+        "ours,centroid",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.starts_with("| method | fd | all |"), "{stdout}");
+    assert!(stdout.contains("| ours |") && stdout.contains("| centroid |"), "{stdout}");
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let trials = doc["trials"].as_array().unwrap();
+    assert_eq!(trials.len(), 4, "two scenes, two strategies: {doc}");
+    for t in trials {
+        assert!(t["note"].as_str().is_some_and(|n| !n.is_empty()), "{t}");
+    }
+    // On the folded shirt the collar is in plain view: the paper's method lifts it.
+    let ours: Vec<_> = trials.iter().filter(|t| t["strategy"] == "ours").collect();
+    assert!(ours.iter().any(|t| t["success"] == true), "{doc}");
+    let _ = std::fs::remove_file(&json);
+    // A profile the simulated collar cannot be segmented with, and an unknown strategy.
+    let out = garmentflow(&["eval", "grasping", "--profile", "config/regions/collar-learned.yaml", "--scenes", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("collar-learned.yaml") && err.contains("hsv"), "{err}");
+    let out = garmentflow(&["eval", "grasping", "--strategies", "best", "--scenes", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("unknown strategy `best`"), "{err}");
+}

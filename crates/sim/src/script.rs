@@ -62,3 +62,75 @@ pub fn region_vertex_near(cell: &SimCell, g: usize, target: Vector3<f64>) -> Opt
         .map(|k| Vector3::from(v[k]))
         .min_by(|a, b| (a - target).norm().total_cmp(&(b - target).norm()))
 }
+
+/// Moves the arm in joint space to the joints nearest the current ones that put the fingertips
+/// at `tool`, the slowest joint at `speed` rad/s, and steps the cell until it arrives.
+pub fn joint_move(cell: &mut SimCell, id: u64, tool: &Isometry3<f64>, speed: f64) -> Result<(), SimError> {
+    let flange = tool * Translation3::new(0.0, 0.0, -cell.layout.gripper.tool_length);
+    let from = cell.joints();
+    let to = cell.arm.nearest(&flange, &from, &LIMITS).ok_or_else(|| {
+        SimError::Command(format!("{:.3?} is out of the arm's reach", tool.translation.vector.as_slice()))
+    })?;
+    let largest = (0..6).map(|k| (to[k] - from[k]).abs()).fold(0.0, f64::max);
+    let steps = ((largest / 0.05).ceil() as usize).max(1);
+    let path: Vec<Joints> = (0..=steps)
+        .map(|s| {
+            let t = s as f64 / steps as f64;
+            std::array::from_fn(|k| from[k] + (to[k] - from[k]) * t)
+        })
+        .collect();
+    let duration = (largest / speed).max(0.1);
+    cell.command_arm(id, &path, duration)?;
+    if !cell.settle_devices(duration + 5.0) {
+        return Err(SimError::Command("the arm did not arrive".into()));
+    }
+    Ok(())
+}
+
+/// Moves the fingertips along a straight line (position and orientation interpolated) to
+/// `tool` at `speed` m/s, and steps the cell until the arm arrives.
+pub fn line_move(cell: &mut SimCell, id: u64, tool: &Isometry3<f64>, speed: f64) -> Result<(), SimError> {
+    let from = cell.tool();
+    let length = (tool.translation.vector - from.translation.vector).norm();
+    let n = ((length / 0.005).ceil() as usize).max(1);
+    let mut path: Vec<Joints> = vec![cell.joints()];
+    for k in 1..=n {
+        let pose = from.lerp_slerp(tool, k as f64 / n as f64);
+        let flange = pose * Translation3::new(0.0, 0.0, -cell.layout.gripper.tool_length);
+        let last = *path.last().expect("the path starts at the current joints");
+        let q = cell.arm.nearest(&flange, &last, &LIMITS).ok_or_else(|| {
+            SimError::Command(format!("{:.3?} is out of the arm's reach", pose.translation.vector.as_slice()))
+        })?;
+        path.push(q);
+    }
+    let duration = (length / speed).max(0.1);
+    cell.command_arm(id, &path, duration)?;
+    if !cell.settle_devices(duration + 5.0) {
+        return Err(SimError::Command("the arm did not arrive".into()));
+    }
+    Ok(())
+}
+
+/// The paper's grasp along a perceived pose, as the executive moves it: a joint move to the
+/// pre-grasp, a straight insertion at 5 cm/s to `grasp` (lifted to the table top if perception
+/// put it under), closing, and a straight lift of `lift` metres at 15 cm/s turning the tool
+/// to point down with its heading kept. Errors are unreachable poses.
+pub fn grasp_along(
+    cell: &mut SimCell,
+    grasp: &Isometry3<f64>,
+    pre_grasp: &Isometry3<f64>,
+    lift: f64,
+) -> Result<(), SimError> {
+    let mut grasp = *grasp;
+    grasp.translation.vector.z = grasp.translation.vector.z.max(cell.layout.table.z);
+    joint_move(cell, 1, pre_grasp, 0.8)?;
+    line_move(cell, 2, &grasp, 0.05)?;
+    cell.command_gripper(1, 0.0, 40.0)?;
+    if !cell.settle_devices(3.0) {
+        return Err(SimError::Command("the gripper did not settle".into()));
+    }
+    let closing = grasp.rotation * Vector3::x();
+    let up = flange_at(cell, grasp.translation.vector + Vector3::new(0.0, 0.0, lift), closing.y.atan2(closing.x))
+        * Translation3::new(0.0, 0.0, cell.layout.gripper.tool_length);
+    line_move(cell, 3, &up, 0.15)
+}

@@ -1,5 +1,7 @@
 //! `garmentflow eval segmentation`: a model's Recall, Precision and IoU per garment on a dataset,
-//! in the layout of the paper's Table I (markdown on stdout, JSON on request).
+//! in the layout of the paper's Table I; `garmentflow eval grasping`: the grasp strategies'
+//! success rates in the simulated cell, in the layout of Table II (markdown on stdout, JSON on
+//! request).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -11,6 +13,8 @@ use garmentflow_dataset::{read_manifest, Split};
 use garmentflow_segmenter::onnx::OnnxSegmenter;
 use garmentflow_segmenter::{read_mask_png, Segmenter};
 use garmentflow_types::InputError;
+
+use super::grasping::{evaluate, markdown as grasping_markdown, GraspingEval};
 
 /// Arguments of `garmentflow eval`.
 #[derive(Args)]
@@ -38,6 +42,36 @@ enum What {
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+    },
+    /// The grasp strategies on simulated scenes, each from the same saved state (Table II).
+    Grasping {
+        /// The simulated cell (config/sim.yaml).
+        #[arg(long, default_value = "config/sim.yaml")]
+        layout: PathBuf,
+        /// The region profile; its segmenter must be `hsv` (the simulated collar is blue).
+        #[arg(long, default_value = "config/regions/collar.yaml")]
+        profile: PathBuf,
+        /// Scenarios.
+        #[arg(long, value_delimiter = ',', default_value = "fd,cr1,cr2,cr3,cr4")]
+        scenarios: Vec<String>,
+        /// Scenes per scenario (seeds first-seed, first-seed + 1, ...).
+        #[arg(long, default_value_t = 5)]
+        scenes: u64,
+        /// The first seed.
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Strategies.
+        #[arg(long, value_delimiter = ',', default_value = "ours,only-centering,only-surface-variation,centroid")]
+        strategies: Vec<String>,
+        /// Scenes simulated at once (one thread each).
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Lift height a grasp is judged at, metres (the paper's 0.4 m).
+        #[arg(long, default_value_t = 0.4)]
+        lift: f64,
+        /// Also write every trial as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
 }
 
@@ -91,10 +125,37 @@ fn segmentation(
     Ok(())
 }
 
+fn grasping(e: &GraspingEval, json: Option<&Path>) -> Result<(), InputError> {
+    let trials = evaluate(e)?;
+    print!("{}", grasping_markdown(&trials, &e.scenarios, &e.strategies));
+    if let Some(path) = json {
+        let text = serde_json::to_string_pretty(&serde_json::json!({ "trials": trials }))
+            .map_err(|err| InputError::new(path, err.to_string()))?;
+        std::fs::write(path, text).map_err(|err| InputError::new(path, format!("cannot write: {err}")))?;
+    }
+    Ok(())
+}
+
 /// Runs `garmentflow eval`.
 pub fn run(args: &EvalArgs) -> ExitCode {
-    let What::Segmentation { model, data, splits, json, threads } = &args.what;
-    match segmentation(model, data, splits, json.as_deref(), *threads) {
+    let result = match &args.what {
+        What::Segmentation { model, data, splits, json, threads } => {
+            segmentation(model, data, splits, json.as_deref(), *threads)
+        }
+        What::Grasping { layout, profile, scenarios, scenes, first_seed, strategies, jobs, lift, json } => {
+            let e = GraspingEval {
+                layout: layout.clone(),
+                profile: profile.clone(),
+                scenarios: scenarios.clone(),
+                seeds: (*first_seed..first_seed + scenes).collect(),
+                strategies: strategies.clone(),
+                jobs: *jobs,
+                lift: *lift,
+            };
+            grasping(&e, json.as_deref())
+        }
+    };
+    match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");

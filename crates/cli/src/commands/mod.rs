@@ -2,6 +2,7 @@
 
 pub mod eval;
 pub mod grasp;
+pub mod grasping;
 pub mod label;
 pub mod latency;
 pub mod node;
