@@ -232,8 +232,8 @@ fn the_first_grasp_slips_the_second_holds_and_the_garment_is_hung() {
         .filter(|(_, c)| matches!(c, Command::Motion(m) if m.kind == MoveKind::Linear))
         .map(|(i, _)| i)
         .collect();
-    // insert, lift, back-off, insert, lift, over-hook, onto-hook, retreat
-    assert_eq!(linear.len(), 8, "{:?}", cell.commands.len());
+    // insert, lift, back-off, insert, lift, over-hook, onto-hook, retreat, back over the rod
+    assert_eq!(linear.len(), 9, "{:?}", cell.commands.len());
     let between = &cell.commands[linear[1] + 1..linear[3]];
     assert!(matches!(between[0], Command::Gripper(ref g) if g.width == config.open_width));
     let home = between.iter().any(|c| matches!(c, Command::Motion(m) if m.waypoints.last() == Some(&config.home)));
