@@ -28,7 +28,7 @@ use crate::Stage;
 
 const COMMAND_ID: &str = "command_id";
 
-fn floats<'a>(data: &'a DoraArray, what: &str) -> eyre::Result<&'a [f64]> {
+pub(crate) fn floats<'a>(data: &'a DoraArray, what: &str) -> eyre::Result<&'a [f64]> {
     data.try_into().map_err(|e| eyre::eyre!("{what} is not Float64: {e}"))
 }
 

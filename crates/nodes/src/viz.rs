@@ -15,6 +15,7 @@ use garmentflow_types::CameraModel;
 use garmentflow_viz::CellLog;
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
 
+use crate::cell::floats;
 use crate::message::{self, frame_id, integer, no_grasp, string, Outbox};
 use crate::Stage;
 
@@ -110,10 +111,6 @@ impl VizNode {
             if flag("hung") { ", hangs on the peg" } else { "" }
         )
     }
-}
-
-fn floats<'a>(data: &'a DoraArray, what: &str) -> eyre::Result<&'a [f64]> {
-    data.try_into().map_err(|e| eyre::eyre!("{what} is not Float64: {e}"))
 }
 
 fn bytes<'a>(data: &'a DoraArray, what: &str) -> eyre::Result<&'a [u8]> {

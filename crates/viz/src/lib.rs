@@ -129,6 +129,13 @@ impl CellLog {
         self.rec.log(format!("world/camera/{entity}"), &image).map_err(|e| err("logging a mask", e))
     }
 
+    /// A tool-like frame at `entity` (base frame) with its approach and closing arrows.
+    fn frame_with_axes(&self, entity: &str, pose: &Isometry3<f64>) -> Result<(), VizError> {
+        let t = Transform3D::from_translation_rotation(vec3(&pose.translation.vector), quat(&pose.rotation));
+        self.rec.log(entity, &t).map_err(|e| err(&format!("logging {entity}"), e))?;
+        self.rec.log(format!("{entity}/axes"), &tool_axes()).map_err(|e| err(&format!("logging {entity}'s axes"), e))
+    }
+
     /// The skeleton's centre, pixels.
     pub fn centre(&self, u: f32, v: f32) -> Result<(), VizError> {
         self.stamp();
@@ -140,13 +147,7 @@ impl CellLog {
     /// A grasp pose (fingertips, base frame) with its pre-grasp position.
     pub fn grasp(&self, pose: &Isometry3<f64>, pre_grasp: Option<Point3<f64>>) -> Result<(), VizError> {
         self.stamp();
-        self.rec
-            .log(
-                "world/grasp",
-                &Transform3D::from_translation_rotation(vec3(&pose.translation.vector), quat(&pose.rotation)),
-            )
-            .map_err(|e| err("logging the grasp", e))?;
-        self.rec.log("world/grasp/axes", &tool_axes()).map_err(|e| err("logging the grasp axes", e))?;
+        self.frame_with_axes("world/grasp", pose)?;
         if let Some(p) = pre_grasp {
             self.rec
                 .log("world/grasp/pre_grasp", &Points3D::new([point_in(pose, &p)]).with_radii([0.006]))
@@ -158,13 +159,7 @@ impl CellLog {
     /// The tool (fingertip) pose the arm's joints give, and the joints themselves.
     pub fn tool(&self, pose: &Isometry3<f64>, joints: &[f64]) -> Result<(), VizError> {
         self.stamp();
-        self.rec
-            .log(
-                "world/tool",
-                &Transform3D::from_translation_rotation(vec3(&pose.translation.vector), quat(&pose.rotation)),
-            )
-            .map_err(|e| err("logging the tool", e))?;
-        self.rec.log("world/tool/axes", &tool_axes()).map_err(|e| err("logging the tool axes", e))?;
+        self.frame_with_axes("world/tool", pose)?;
         for (k, q) in joints.iter().enumerate() {
             self.rec
                 .log(format!("robot/joints/q{}", k + 1), &Scalars::new([*q]))
