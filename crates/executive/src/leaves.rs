@@ -138,6 +138,10 @@ macro_rules! input {
     };
 }
 
+/// How far under the table top a perceived grasp may lie and still count as on it, metres: a few
+/// times the D435i's depth noise at the table (about 1 mm at 0.65 m).
+const TABLE_NOISE: f64 = 0.005;
+
 /// Waits for a perception result newer than its start; succeeds with a grasp, fails after
 /// `max_misses` consecutive frames without one.
 struct WaitForGrasp {
@@ -159,10 +163,21 @@ impl Leaf<Cell> for WaitForGrasp {
         }
         self.start = count;
         match latest.cloned() {
-            Some(Perception::Grasp { pose, .. }) => match ctx.output("grasp", Target(pose)) {
-                Ok(()) => Status::Success,
-                Err(e) => ctx.fail(e),
-            },
+            Some(Perception::Grasp { mut pose, .. }) => {
+                // Depth noise puts a point on cloth lying flat a fraction of a millimetre under
+                // the table top, which the envelope refuses; lift such a point onto the table.
+                // Deeper is a calibration fault, left for the envelope to refuse. A tenth of a
+                // millimetre above the top keeps the kinematics' rounding off it.
+                let table_z = ctx.world.config.envelope.table_z;
+                let z = &mut pose.translation.vector.z;
+                if *z < table_z + 1e-4 && *z >= table_z - TABLE_NOISE {
+                    *z = table_z + 1e-4;
+                }
+                match ctx.output("grasp", Target(pose)) {
+                    Ok(()) => Status::Success,
+                    Err(e) => ctx.fail(e),
+                }
+            }
             Some(Perception::NoGrasp { frame_id, reason }) => {
                 self.misses += 1;
                 if self.misses >= max_misses {

@@ -308,6 +308,16 @@ fn a_grasp_below_the_table_is_refused_by_the_envelope() {
 }
 
 #[test]
+fn a_grasp_within_the_depth_noise_under_the_table_is_lifted_onto_it() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.45, -0.1, -0.0004), 0);
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!((r.phase, r.attempts_seen), (Phase::Succeeded, 1), "{:?}", r.failures);
+    assert_all_inside(&exec, &cell);
+}
+
+#[test]
 fn a_silent_camera_times_out_each_attempt() {
     let config = config();
     let mut exec = Executive::new(config.clone()).unwrap();
