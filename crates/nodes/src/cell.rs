@@ -113,6 +113,8 @@ pub(crate) fn state_metadata(command_id: u64, busy: bool, fault: &Option<String>
 pub struct ExecutiveNode {
     executive: Executive,
     start: Instant,
+    /// The simulated clock of the last lockstep tick (None under dora: wall time counts).
+    clock: Option<Duration>,
     /// The last status line logged (one line per change, in `dora logs`).
     logged: String,
 }
@@ -122,7 +124,11 @@ impl ExecutiveNode {
     pub fn open(config: &Path) -> eyre::Result<Self> {
         let config = ExecutiveConfig::from_yaml_file(config).map_err(|e| eyre::eyre!("{e}"))?;
         let executive = Executive::new(config).map_err(|e| eyre::eyre!("{e}"))?;
-        Ok(Self { executive, start: Instant::now(), logged: String::new() })
+        Ok(Self { executive, start: Instant::now(), clock: None, logged: String::new() })
+    }
+
+    fn now(&self) -> Duration {
+        self.clock.unwrap_or_else(|| self.start.elapsed())
     }
 
     fn flush(&mut self, out: &mut Outbox) {
@@ -159,7 +165,9 @@ impl Stage for ExecutiveNode {
         let cell = &mut self.executive.cell;
         match id {
             "tick" => {
-                self.executive.tick(self.start.elapsed());
+                // Under lockstep the tick carries the simulated clock; under dora, wall time.
+                self.clock = crate::lockstep::clock_of(m);
+                self.executive.tick(self.now());
                 self.flush(out);
             }
             "grasp_pose" => {
@@ -203,7 +211,7 @@ impl Stage for ExecutiveNode {
     }
 
     fn on_stop(&mut self, out: &mut Outbox) {
-        self.executive.halt(self.start.elapsed());
+        self.executive.halt(self.now());
         self.flush(out);
     }
 }

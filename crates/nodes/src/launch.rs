@@ -1,6 +1,6 @@
 //! Building a node by name from its settings and running it under dora.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use dora_node_api::DoraNode;
 use garmentflow_config::{RegionProfile, SegmenterConfig};
@@ -115,6 +115,38 @@ pub struct NodeSettings {
     pub viz: String,
     /// viz: log the images of every n-th camera frame.
     pub viz_every: u64,
+    /// pose: log a line per frame (under dora; in-process runs leave it off).
+    pub log_frames: bool,
+}
+
+impl NodeSettings {
+    /// These settings with every relative path taken from `dir` (dora starts a node in its
+    /// dataflow's folder; an in-process run has to say so).
+    pub fn relative_to(mut self, dir: &Path) -> Self {
+        for p in [
+            &mut self.profile,
+            &mut self.camera,
+            &mut self.frames,
+            &mut self.output,
+            &mut self.dataflow,
+            &mut self.recording,
+            &mut self.executive,
+            &mut self.robot,
+            &mut self.gripper,
+            &mut self.sim,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            if p.is_relative() {
+                *p = dir.join(&*p);
+            }
+        }
+        if !self.viz.contains("://") && Path::new(&self.viz).is_relative() {
+            self.viz = dir.join(&self.viz).to_string_lossy().into_owned();
+        }
+        self
+    }
 }
 
 fn need<'a>(value: &'a Option<PathBuf>, flag: &str, node: &str) -> eyre::Result<&'a PathBuf> {
@@ -148,7 +180,11 @@ pub fn build_stage(name: &str, s: &NodeSettings) -> eyre::Result<Box<dyn Stage>>
             let p = profile()?;
             Box::new(SurfaceVariation::new(camera()?, p.strategy, p.grasp))
         }
-        "pose" => Box::new(PoseStage { camera: camera()?, pre_grasp_offset: profile()?.grasp.pre_grasp_offset }),
+        "pose" => Box::new(PoseStage {
+            camera: camera()?,
+            pre_grasp_offset: profile()?.grasp.pre_grasp_offset,
+            log_frames: s.log_frames,
+        }),
         "executive" => Box::new(ExecutiveNode::open(need(&s.executive, "--executive", name)?)?),
         "robot" => Box::new(RobotNode::open(need(&s.robot, "--robot", name)?)?),
         "gripper" => Box::new(GripperNode::open(need(&s.gripper, "--gripper", name)?)?),

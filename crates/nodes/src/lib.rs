@@ -10,6 +10,7 @@ pub mod cell;
 pub mod join;
 pub mod latency;
 pub mod launch;
+pub mod lockstep;
 pub mod message;
 pub mod pipeline;
 pub mod recording;

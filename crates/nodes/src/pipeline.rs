@@ -159,6 +159,8 @@ pub struct PoseStage {
     pub camera: CameraModel,
     /// Pre-grasp distance back along the approach, metres.
     pub pre_grasp_offset: f64,
+    /// Log a line per frame (under dora, in `dora logs`; off for in-process runs).
+    pub log_frames: bool,
 }
 
 impl Stage for PoseStage {
@@ -170,7 +172,9 @@ impl Stage for PoseStage {
         out: &mut Outbox,
     ) -> eyre::Result<()> {
         if let Some(reason) = no_grasp(meta) {
-            println!("frame {}: no grasp ({reason})", message::frame_id(meta).unwrap_or_default());
+            if self.log_frames {
+                println!("frame {}: no grasp ({reason})", message::frame_id(meta).unwrap_or_default());
+            }
             out.send_no_grasp("grasp_pose", meta, &reason, Payload::F64(Vec::new()));
             return Ok(());
         }
@@ -197,17 +201,19 @@ impl Stage for PoseStage {
         m.insert("position_camera".into(), Parameter::ListFloat(g.position_camera.iter().copied().collect()));
         // One line per frame in the node's log (`dora logs <dataflow> pose`).
         let (t, q) = (g.grasp.translation, g.rotation_xyzw());
-        println!(
-            "frame {}: grasp at [{:.4}, {:.4}, {:.4}] m, rotation xyzw [{:.4}, {:.4}, {:.4}, {:.4}]",
-            message::frame_id(meta).unwrap_or_default(),
-            t.x,
-            t.y,
-            t.z,
-            q[0],
-            q[1],
-            q[2],
-            q[3]
-        );
+        if self.log_frames {
+            println!(
+                "frame {}: grasp at [{:.4}, {:.4}, {:.4}] m, rotation xyzw [{:.4}, {:.4}, {:.4}, {:.4}]",
+                message::frame_id(meta).unwrap_or_default(),
+                t.x,
+                t.y,
+                t.z,
+                q[0],
+                q[1],
+                q[2],
+                q[3]
+            );
+        }
         out.send("grasp_pose", m, Payload::F64(pose(&t, q)));
         Ok(())
     }

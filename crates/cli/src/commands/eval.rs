@@ -1,7 +1,8 @@
 //! `garmentflow eval segmentation`: a model's Recall, Precision and IoU per garment on a dataset,
 //! in the layout of the paper's Table I; `garmentflow eval grasping`: the grasp strategies'
-//! success rates in the simulated cell, in the layout of Table II (markdown on stdout, JSON on
-//! request).
+//! success rates in the simulated cell, in the layout of Table II; `garmentflow eval hanging`: the
+//! whole task on each garment in the simulated cell, in the layout of Table III (markdown on
+//! stdout, JSON on request).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -15,6 +16,7 @@ use garmentflow_segmenter::{read_mask_png, Segmenter};
 use garmentflow_types::InputError;
 
 use super::grasping::{evaluate, markdown as grasping_markdown, GraspingEval};
+use super::hanging::{evaluate as hanging_evaluate, markdown as hanging_markdown, HangingEval};
 
 /// Arguments of `garmentflow eval`.
 #[derive(Args)]
@@ -69,6 +71,37 @@ enum What {
         /// Lift height a grasp is judged at, metres (the paper's 0.4 m).
         #[arg(long, default_value_t = 0.4)]
         lift: f64,
+        /// Also write every trial as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// The whole task — perception, tree, physics — on each garment, folded and crumpled; a
+    /// trial succeeds when the garment rests on the peg at the end (Table III).
+    Hanging {
+        /// The simulated cell's dataflow, run in lockstep (deterministic, in this process).
+        #[arg(long, default_value = "dataflow.sim.yml")]
+        dataflow: PathBuf,
+        /// Catalogue garments.
+        #[arg(long, value_delimiter = ',', default_value = "TS,S1,S2,L1,L2,P1,P2,C1,C2,D1,D2")]
+        garments: Vec<String>,
+        /// Initial configurations: fd (folded), cr (crumpled: dropped from 0.4 m).
+        #[arg(long, value_delimiter = ',', default_value = "fd,cr")]
+        configs: Vec<String>,
+        /// Trials per garment and configuration (seeds first-seed, first-seed + 1, ...).
+        #[arg(long, default_value_t = 1)]
+        trials: u64,
+        /// The first seed.
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Trials simulated at once (one thread each).
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// The most simulated time a trial may take, seconds.
+        #[arg(long, default_value_t = 90.0)]
+        seconds: f64,
+        /// Simulated seconds the physics settles after the tree ends, before the verdict.
+        #[arg(long, default_value_t = 5.0)]
+        settle: f64,
         /// Also write every trial as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -128,12 +161,20 @@ fn segmentation(
 fn grasping(e: &GraspingEval, json: Option<&Path>) -> Result<(), InputError> {
     let trials = evaluate(e)?;
     print!("{}", grasping_markdown(&trials, &e.scenarios, &e.strategies));
-    if let Some(path) = json {
-        let text = serde_json::to_string_pretty(&serde_json::json!({ "trials": trials }))
-            .map_err(|err| InputError::new(path, err.to_string()))?;
-        std::fs::write(path, text).map_err(|err| InputError::new(path, format!("cannot write: {err}")))?;
-    }
-    Ok(())
+    json.map_or(Ok(()), |path| write_trials(path, &trials))
+}
+
+/// Writes `{"trials": [...]}`.
+fn write_trials(path: &Path, trials: &impl serde::Serialize) -> Result<(), InputError> {
+    let text = serde_json::to_string_pretty(&serde_json::json!({ "trials": trials }))
+        .map_err(|err| InputError::new(path, err.to_string()))?;
+    std::fs::write(path, text).map_err(|err| InputError::new(path, format!("cannot write: {err}")))
+}
+
+fn hanging(e: &HangingEval, json: Option<&Path>) -> Result<(), InputError> {
+    let trials = hanging_evaluate(e).map_err(|m| InputError::new(&e.dataflow, m))?;
+    print!("{}", hanging_markdown(&trials, &e.garments, &e.configs));
+    json.map_or(Ok(()), |path| write_trials(path, &trials))
 }
 
 /// Runs `garmentflow eval`.
@@ -153,6 +194,18 @@ pub fn run(args: &EvalArgs) -> ExitCode {
                 lift: *lift,
             };
             grasping(&e, json.as_deref())
+        }
+        What::Hanging { dataflow, garments, configs, trials, first_seed, jobs, seconds, settle, json } => {
+            let e = HangingEval {
+                dataflow: dataflow.clone(),
+                garments: garments.clone(),
+                configs: configs.clone(),
+                seeds: (*first_seed..first_seed + trials).collect(),
+                jobs: *jobs,
+                seconds: *seconds,
+                settle: *settle,
+            };
+            hanging(&e, json.as_deref())
         }
     };
     match result {

@@ -1,8 +1,10 @@
 //! One module per subcommand.
 
+pub mod cellrun;
 pub mod eval;
 pub mod grasp;
 pub mod grasping;
+pub mod hanging;
 pub mod label;
 pub mod latency;
 pub mod node;

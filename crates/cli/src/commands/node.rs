@@ -1,10 +1,11 @@
 //! `garmentflow node <name>`: one of the dataflow's nodes (started by dora, not by hand).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::Args;
-use garmentflow_nodes::{run_node, NodeSettings};
+use clap::{Args, CommandFactory, Parser};
+use garmentflow_nodes::lockstep::NodeSpec;
+use garmentflow_nodes::{build_stage, run_node, NodeSettings, Stage};
 
 /// Arguments of `garmentflow node`.
 #[derive(Args)]
@@ -77,9 +78,40 @@ pub struct NodeArgs {
     viz_every: u64,
 }
 
-/// Runs the node; configuration errors exit 1 with one line.
-pub fn run(args: &NodeArgs) -> ExitCode {
-    let settings = NodeSettings {
+/// `garmentflow node …` parsed on its own (for nodes of a dataflow file run in process).
+#[derive(Parser)]
+#[command(name = "garmentflow node")]
+struct NodeCommand {
+    #[command(flatten)]
+    args: NodeArgs,
+}
+
+/// The stage a dataflow node runs, built as `garmentflow node <name>` would build it under dora:
+/// from the node's `args`, its `env` (each variable a flag of this command reads, unless the
+/// args give the flag) and paths relative to `dir`, the dataflow's folder. Fails for a node that
+/// is not this binary's.
+pub fn stage_for(spec: &NodeSpec, dir: &Path) -> eyre::Result<Box<dyn Stage>> {
+    let is_ours = Path::new(&spec.path).file_name().is_some_and(|f| f == "garmentflow");
+    let (true, Some("node"), Some(name)) = (is_ours, spec.args.first().map(String::as_str), spec.args.get(1)) else {
+        eyre::bail!("runs `{} {}`, not `garmentflow node <name>`", spec.path, spec.args.join(" "));
+    };
+    let mut argv: Vec<String> = std::iter::once("node".to_string()).chain(spec.args[1..].iter().cloned()).collect();
+    let command = NodeCommand::command();
+    for arg in command.get_arguments() {
+        let (Some(var), Some(long)) = (arg.get_env(), arg.get_long()) else { continue };
+        let flag = format!("--{long}");
+        let given = spec.args.iter().any(|a| *a == flag || a.starts_with(&format!("{flag}=")));
+        if let (false, Some(value)) = (given, var.to_str().and_then(|v| spec.env.get(v))) {
+            argv.push(format!("{flag}={value}"));
+        }
+    }
+    let parsed = NodeCommand::try_parse_from(&argv).map_err(|e| eyre::eyre!("{}", e.to_string().trim()))?;
+    let settings = NodeSettings { log_frames: false, ..settings(&parsed.args) };
+    build_stage(name, &settings.relative_to(dir))
+}
+
+fn settings(args: &NodeArgs) -> NodeSettings {
+    NodeSettings {
         profile: args.profile.clone(),
         camera: args.camera.clone(),
         frames: args.frames.clone(),
@@ -101,8 +133,13 @@ pub fn run(args: &NodeArgs) -> ExitCode {
         sim_step: args.sim_step_ms / 1000.0,
         viz: args.viz.clone(),
         viz_every: args.viz_every,
-    };
-    match run_node(&args.name, &settings) {
+        log_frames: true,
+    }
+}
+
+/// Runs the node; configuration errors exit 1 with one line.
+pub fn run(args: &NodeArgs) -> ExitCode {
+    match run_node(&args.name, &settings(args)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: node {}: {e:#}", args.name);

@@ -14,6 +14,9 @@ use garmentflow_sim::{CellLayout, SimError};
 use garmentflow_types::png_io::{write_gray16, write_rgb8};
 use garmentflow_types::InputError;
 
+use super::cellrun::{run_cell, CellPlan};
+use super::hanging::summary;
+
 /// Arguments of `garmentflow sim`.
 #[derive(Args)]
 pub struct SimArgs {
@@ -40,6 +43,32 @@ struct SceneChoice {
 
 #[derive(Subcommand)]
 enum SimCommand {
+    /// Run the simulated cell's dataflow in lockstep: every node of the file in this process on
+    /// the simulated clock, so a run is the same every time (`dora run` runs the same nodes as
+    /// processes, in real time). Stops when the tree has ended and the physics settled.
+    Run {
+        /// The dataflow (its `node sim` node is the cell).
+        #[arg(long, default_value = "dataflow.sim.yml")]
+        dataflow: PathBuf,
+        /// Override the sim node's scenario (fd, cr1 ... cr4).
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Override the scene's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override the garment (TS, S1 ... D2, trousers).
+        #[arg(long)]
+        garment: Option<String>,
+        /// Node ids to leave out (e.g. viz).
+        #[arg(long, value_delimiter = ',')]
+        without: Vec<String>,
+        /// The most simulated time to run, seconds.
+        #[arg(long, default_value_t = 90.0)]
+        seconds: f64,
+        /// Simulated seconds after the tree ends before the verdict.
+        #[arg(long, default_value_t = 5.0)]
+        settle: f64,
+    },
     /// Print the scene's MuJoCo model (MJCF), e.g. to open it in MuJoCo's `simulate`.
     World(SceneChoice),
     /// Build and settle a scene; write its camera frame (rgb/, depth/), camera.yaml and its saved
@@ -76,6 +105,8 @@ enum SimCommand {
 enum Failure {
     Input(InputError),
     Sim(SimError),
+    /// A lockstep run could not be built or run (the message names file and node).
+    Run(String),
 }
 
 impl From<SimError> for Failure {
@@ -95,6 +126,7 @@ impl std::fmt::Display for Failure {
         match self {
             Failure::Input(e) => e.fmt(f),
             Failure::Sim(e) => e.fmt(f),
+            Failure::Run(m) => f.write_str(m),
         }
     }
 }
@@ -116,8 +148,23 @@ fn copy_camera(layout: &CellLayout, dir: &Path) -> Result<(), Failure> {
 }
 
 fn run_command(args: &SimArgs) -> Result<(), Failure> {
+    if let SimCommand::Run { dataflow, scenario, seed, garment, without, seconds, settle } = &args.command {
+        let plan = CellPlan {
+            dataflow: dataflow.clone(),
+            scenario: scenario.clone(),
+            seed: *seed,
+            garment: garment.clone(),
+            without: without.clone(),
+            seconds: *seconds,
+            settle: *settle,
+        };
+        let run = run_cell(&plan, &mut |_| {}).map_err(|e| Failure::Run(format!("{e:#}")))?;
+        println!("{}", summary(&run));
+        return Ok(());
+    }
     let layout = CellLayout::from_yaml_file(&args.layout)?;
     match &args.command {
+        SimCommand::Run { .. } => {} // above: its layout is the dataflow's
         SimCommand::World(s) => {
             let cell = Scenario::named(&s.scenario, s.seed, s.garment.as_deref())?.build(&layout)?;
             print!("{}", cell.mjcf());

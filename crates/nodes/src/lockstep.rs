@@ -1,0 +1,323 @@
+//! Lockstep: a dataflow file's nodes run in one process, on one simulated clock.
+//!
+//! dora runs every node as its own process and delivers each message when it arrives, so a run
+//! of the simulated cell depends on the machine's timing (which frame the executive sees when a
+//! motion ends, which message a full queue drops). Lockstep runs the very same stages — the
+//! [`Stage`] each node wraps, built from the node's own `args` and `env` — in one thread: timers
+//! fire on a simulated clock, and every message a node sends is delivered, in order, to every
+//! input wired to it before the clock moves on. Nothing is dropped, so queue sizes and policies
+//! do not apply, and two runs of the same dataflow are identical message for message. The
+//! benchmark harness (`garmentflow eval hanging`) and the determinism tests use it.
+//!
+//! Each tick carries the simulated time as [`CLOCK_NS`] in its metadata: nodes that keep time
+//! (the executive's timeouts and sleeps) read it instead of the wall clock.
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use dora_node_api::{DoraArray, MetadataParameters, Parameter};
+use serde_yaml::Value;
+
+use crate::message::{Outbox, Payload};
+use crate::Stage;
+
+/// Metadata key of a tick's simulated time since the start, nanoseconds (Integer).
+pub const CLOCK_NS: &str = "lockstep_clock_ns";
+
+/// The simulated time a lockstep tick carries, if `metadata` is one.
+pub fn clock_of(metadata: &MetadataParameters) -> Option<Duration> {
+    match metadata.get(CLOCK_NS) {
+        Some(Parameter::Integer(ns)) if *ns >= 0 => Some(Duration::from_nanos(*ns as u64)),
+        _ => None,
+    }
+}
+
+/// Where an input's messages come from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// `dora/timer/millis/N` (or `secs/N`): a tick every `period_ms`.
+    Timer {
+        /// Milliseconds between ticks.
+        period_ms: u64,
+    },
+    /// `node/output`.
+    Output {
+        /// The sending node's id.
+        node: String,
+        /// Its output.
+        output: String,
+    },
+}
+
+/// One node of a dataflow file.
+#[derive(Debug, Clone)]
+pub struct NodeSpec {
+    /// `id`.
+    pub id: String,
+    /// `path`: the executable dora would start.
+    pub path: String,
+    /// `args`, split at whitespace.
+    pub args: Vec<String>,
+    /// `env`, values as strings.
+    pub env: BTreeMap<String, String>,
+    /// `inputs`, in file order.
+    pub inputs: Vec<(String, Source)>,
+    /// `outputs`.
+    pub outputs: Vec<String>,
+}
+
+/// A dataflow file (dora 1.x schema), as much of it as lockstep needs.
+#[derive(Debug, Clone)]
+pub struct Dataflow {
+    /// The file it was read from.
+    pub file: PathBuf,
+    /// Its nodes, in file order.
+    pub nodes: Vec<NodeSpec>,
+}
+
+impl Dataflow {
+    /// Reads a dataflow file; errors name the file and, where it applies, the node.
+    pub fn from_yaml_file(path: &Path) -> eyre::Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| eyre::eyre!("{}: {e}", path.display()))?;
+        let doc: Value = serde_yaml::from_str(&text).map_err(|e| {
+            let line = e.location().map(|l| format!(":{}", l.line())).unwrap_or_default();
+            eyre::eyre!("{}{line}: {e}", path.display())
+        })?;
+        let fail = |what: String| eyre::eyre!("{}: {what}", path.display());
+        let nodes = doc.get("nodes").and_then(Value::as_sequence).ok_or_else(|| fail("no `nodes` list".into()))?;
+        let nodes = nodes
+            .iter()
+            .enumerate()
+            .map(|(i, n)| node_spec(n).map_err(|e| fail(format!("node {}: {e}", i + 1))))
+            .collect::<eyre::Result<Vec<_>>>()?;
+        let ids: Vec<&str> = nodes.iter().map(|n| n.id.as_str()).collect();
+        for n in &nodes {
+            if ids.iter().filter(|id| **id == n.id).count() > 1 {
+                return Err(fail(format!("node id `{}` is used twice", n.id)));
+            }
+            for (input, source) in &n.inputs {
+                if let Source::Output { node, output } = source {
+                    let known = nodes.iter().any(|m| &m.id == node && m.outputs.contains(output));
+                    if !known {
+                        return Err(fail(format!("node `{}` input `{input}`: no node sends `{node}/{output}`", n.id)));
+                    }
+                }
+            }
+        }
+        Ok(Self { file: path.to_path_buf(), nodes })
+    }
+
+    /// The folder the file lies in: dora starts nodes there, so their relative paths start there.
+    pub fn dir(&self) -> &Path {
+        self.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
+    }
+
+    /// The node with this id.
+    pub fn node_mut(&mut self, id: &str) -> Option<&mut NodeSpec> {
+        self.nodes.iter_mut().find(|n| n.id == id)
+    }
+}
+
+fn scalar(v: &Value) -> Option<String> {
+    match v {
+        Value::String(s) => Some(s.clone()),
+        Value::Number(n) => Some(n.to_string()),
+        Value::Bool(b) => Some(b.to_string()),
+        _ => None,
+    }
+}
+
+fn node_spec(n: &Value) -> Result<NodeSpec, String> {
+    let id = n.get("id").and_then(scalar).ok_or("no `id`")?;
+    let field = |key: &str| n.get(key).and_then(scalar);
+    let path = field("path").ok_or(format!("`{id}` has no `path`"))?;
+    let args = field("args").unwrap_or_default();
+    if args.contains(['"', '\'', '\\']) {
+        return Err(format!("`{id}`: quoted `args` are not supported here: {args}"));
+    }
+    let mut env = BTreeMap::new();
+    if let Some(map) = n.get("env").and_then(Value::as_mapping) {
+        for (k, v) in map {
+            let (Some(k), Some(v)) = (scalar(k), scalar(v)) else {
+                return Err(format!("`{id}`: env entries must be scalars"));
+            };
+            env.insert(k, v);
+        }
+    }
+    let mut inputs = Vec::new();
+    if let Some(map) = n.get("inputs").and_then(Value::as_mapping) {
+        for (k, v) in map {
+            let input = scalar(k).ok_or(format!("`{id}`: an input name is not a string"))?;
+            let source = match v {
+                Value::Mapping(m) => m.get("source").and_then(scalar),
+                v => scalar(v),
+            }
+            .ok_or(format!("`{id}` input `{input}` has no source"))?;
+            inputs.push((input.clone(), parse_source(&source).map_err(|e| format!("`{id}` input `{input}`: {e}"))?));
+        }
+    }
+    let outputs = match n.get("outputs") {
+        None => Vec::new(),
+        Some(Value::Sequence(s)) => {
+            s.iter().map(|o| scalar(o).ok_or(format!("`{id}`: bad output"))).collect::<Result<_, _>>()?
+        }
+        Some(_) => return Err(format!("`{id}`: `outputs` is not a list")),
+    };
+    Ok(NodeSpec { id, path, args: args.split_whitespace().map(str::to_string).collect(), env, inputs, outputs })
+}
+
+fn parse_source(s: &str) -> Result<Source, String> {
+    let parts: Vec<&str> = s.split('/').collect();
+    match parts.as_slice() {
+        ["dora", "timer", unit, n] => {
+            let n: u64 = n.parse().map_err(|_| format!("bad timer period in `{s}`"))?;
+            let period_ms = match *unit {
+                "millis" => n,
+                "secs" => n * 1000,
+                _ => return Err(format!("unknown timer unit in `{s}`")),
+            };
+            if period_ms == 0 {
+                return Err(format!("zero timer period in `{s}`"));
+            }
+            Ok(Source::Timer { period_ms })
+        }
+        [node, output] if !node.is_empty() && !output.is_empty() => {
+            Ok(Source::Output { node: node.to_string(), output: output.to_string() })
+        }
+        _ => Err(format!("`{s}` is neither `node/output` nor a dora timer")),
+    }
+}
+
+/// A message one node sent, as the runner hands it to its watcher.
+pub struct Sent<'a> {
+    /// The simulated time it was sent at.
+    pub time: Duration,
+    /// The sending node's id.
+    pub node: &'a str,
+    /// The output.
+    pub output: &'a str,
+    /// Its metadata.
+    pub metadata: &'a MetadataParameters,
+    /// Its data.
+    pub data: &'a DoraArray,
+}
+
+struct Delivery {
+    to: usize,
+    input: String,
+    metadata: MetadataParameters,
+    data: DoraArray,
+}
+
+/// A dataflow's stages, run in lockstep on a simulated clock.
+pub struct Lockstep {
+    ids: Vec<String>,
+    /// `None`: a node left out of the run (its outputs never come).
+    stages: Vec<Option<Box<dyn Stage>>>,
+    /// (sender, output) → the (receiver, input) pairs wired to it, in file order.
+    routes: HashMap<(usize, String), Vec<(usize, String)>>,
+    /// Every timer input: (period, receiver, input), in file order.
+    timers: Vec<(u64, usize, String)>,
+    now_ms: u64,
+    queue: VecDeque<Delivery>,
+}
+
+impl Lockstep {
+    /// Builds every node with `build` (`Ok(None)` leaves the node out); an error names the node.
+    pub fn new(
+        flow: &Dataflow,
+        mut build: impl FnMut(&NodeSpec) -> eyre::Result<Option<Box<dyn Stage>>>,
+    ) -> eyre::Result<Self> {
+        let ids: Vec<String> = flow.nodes.iter().map(|n| n.id.clone()).collect();
+        let mut stages = Vec::new();
+        for n in &flow.nodes {
+            stages.push(build(n).map_err(|e| eyre::eyre!("{}: node `{}`: {e:#}", flow.file.display(), n.id))?);
+        }
+        let mut routes: HashMap<(usize, String), Vec<(usize, String)>> = HashMap::new();
+        let mut timers = Vec::new();
+        for (to, n) in flow.nodes.iter().enumerate() {
+            for (input, source) in &n.inputs {
+                match source {
+                    Source::Timer { period_ms } => timers.push((*period_ms, to, input.clone())),
+                    Source::Output { node, output } => {
+                        let from = ids.iter().position(|id| id == node).expect("checked when the file was read");
+                        routes.entry((from, output.clone())).or_default().push((to, input.clone()));
+                    }
+                }
+            }
+        }
+        if timers.is_empty() {
+            eyre::bail!("{}: no node takes a timer, so nothing would ever run", flow.file.display());
+        }
+        Ok(Self { ids, stages, routes, timers, now_ms: 0, queue: VecDeque::new() })
+    }
+
+    /// The simulated time.
+    pub fn now(&self) -> Duration {
+        Duration::from_millis(self.now_ms)
+    }
+
+    /// Moves the clock to the next instant a timer fires, fires every timer due then (in file
+    /// order) and delivers everything that follows from them. `watch` sees every message sent.
+    pub fn step(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) {
+        let next = self.timers.iter().map(|(p, ..)| (self.now_ms / p + 1) * p).min().expect("timers are not empty");
+        self.now_ms = next;
+        let due: Vec<(usize, String)> =
+            self.timers.iter().filter(|(p, ..)| next % p == 0).map(|(_, to, input)| (*to, input.clone())).collect();
+        for (to, input) in due {
+            let mut metadata = MetadataParameters::new();
+            metadata.insert(CLOCK_NS.into(), Parameter::Integer((next * 1_000_000) as i64));
+            self.queue.push_back(Delivery { to, input, metadata, data: Payload::U8(Vec::new()).into_arrow() });
+            self.deliver_all(watch);
+        }
+    }
+
+    /// Runs until the simulated clock reaches `until`.
+    pub fn run_until(&mut self, until: Duration, watch: &mut dyn FnMut(&Sent<'_>)) {
+        while self.now() < until {
+            self.step(watch);
+        }
+    }
+
+    /// Stops every node (each one's `on_stop`, in file order) and delivers what they send.
+    pub fn stop(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) {
+        for from in 0..self.stages.len() {
+            let mut out = Outbox::default();
+            if let Some(stage) = self.stages[from].as_mut() {
+                stage.on_stop(&mut out);
+            }
+            self.route(from, &mut out, watch);
+            self.deliver_all(watch);
+        }
+    }
+
+    fn deliver_all(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) {
+        while let Some(d) = self.queue.pop_front() {
+            let mut out = Outbox::default();
+            let Some(stage) = self.stages[d.to].as_mut() else { continue };
+            if let Err(e) = stage.on_input(&d.input, &d.metadata, &d.data, &mut out) {
+                // As under dora: one bad message is reported and dropped, the node goes on.
+                eprintln!("warning: {} input `{}`: {e:#}", self.ids[d.to], d.input);
+            }
+            self.route(d.to, &mut out, watch);
+        }
+    }
+
+    fn route(&mut self, from: usize, out: &mut Outbox, watch: &mut dyn FnMut(&Sent<'_>)) {
+        for (output, metadata, payload) in out.drain() {
+            let data = payload.into_arrow();
+            watch(&Sent { time: self.now(), node: &self.ids[from], output: &output, metadata: &metadata, data: &data });
+            if let Some(receivers) = self.routes.get(&(from, output)) {
+                for (to, input) in receivers {
+                    self.queue.push_back(Delivery {
+                        to: *to,
+                        input: input.clone(),
+                        metadata: metadata.clone(),
+                        data: data.clone(),
+                    });
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,114 @@
+//! The simulated cell's dataflow run in lockstep (`garmentflow sim run`, `garmentflow eval
+//! hanging`): the nodes of `dataflow.sim.yml` in one process on the simulated clock — the same
+//! stages dora runs, so the same perception, tree and physics — message for message the same
+//! every run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+fn garmentflow_in(dir: &Path, args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_garmentflow"));
+    c.args(args).current_dir(dir).env_remove("GARMENTFLOW_SIM_TRACE");
+    c
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("gf-lockstep-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn text(out: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+#[test]
+fn the_simulated_cell_runs_the_same_every_time() {
+    // Two runs side by side, one started elsewhere (the dataflow's paths are its folder's).
+    let elsewhere = temp("elsewhere");
+    let flow = repo().join("dataflow.sim.yml");
+    let args = ["sim", "run", "--dataflow", flow.to_str().unwrap(), "--without", "viz", "--seconds", "10"];
+    let first = garmentflow_in(&repo(), &args).output().unwrap();
+    let second = garmentflow_in(&elsewhere, &args).output().unwrap();
+    let (out, err) = text(&first);
+    assert!(first.status.success(), "{err}");
+    assert_eq!(text(&first), text(&second), "two lockstep runs differ");
+    // The folded shirt's collar is grasped and lifted 0.4 m on the first try, by the tree's own
+    // steps, before the 10 s are up.
+    let order = ["[PreGrasp] attempt 1", "[Insert] attempt 1", "[Grasp] attempt 1", "[Lift] attempt 1"];
+    let at: Vec<usize> = order.iter().map(|s| err.find(s).unwrap_or_else(|| panic!("no `{s}` in\n{err}"))).collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{err}");
+    assert!(err.contains("lifted: grasp succeeded"), "{err}");
+    assert!(out.starts_with("grasped, not on the peg at the end (tree halted after attempt 1 at 10.0 s)"), "{out}");
+    let _ = std::fs::remove_dir_all(&elsewhere);
+}
+
+#[test]
+fn a_hanging_trial_reports_the_whole_task() {
+    let json = temp("hanging").join("trials.json");
+    let args = ["eval", "hanging", "--garments", "TS", "--configs", "fd", "--seconds", "30", "--settle", "2"];
+    let out = garmentflow_in(&repo(), &args).args(["--json", json.to_str().unwrap()]).output().unwrap();
+    let (stdout, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(stdout.starts_with("| initial config. | TS | overall |\n|---|---|---|\n| fd |"), "{stdout}");
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let [trial] = doc["trials"].as_array().unwrap().as_slice() else { panic!("one trial: {doc}") };
+    assert_eq!((&trial["garment"], &trial["config"], &trial["seed"]), (&"TS".into(), &"fd".into(), &1.into()));
+    // The tree ran to its end on its first attempt; the physics saw the collar lifted.
+    let run = &trial["run"];
+    assert_eq!(
+        (&run["phase"], &run["attempt"], &run["grasped"]),
+        (&"succeeded".into(), &1.into(), &true.into()),
+        "{doc}"
+    );
+    let ended = run["ended_at"].as_f64().unwrap();
+    assert!((run["sim_time"].as_f64().unwrap() - (ended + 2.0)).abs() < 0.06, "settles 2 s after the end: {doc}");
+    // The table counts the verdict.
+    let hung = trial["hung"].as_bool().unwrap();
+    assert!(stdout.contains(&format!("| fd | {}/1 | {}/1 |", hung as u8, hung as u8)), "{stdout}");
+}
+
+#[test]
+fn bad_dataflows_and_choices_are_refused_with_the_file_and_the_reason() {
+    let dir = temp("bad");
+    let run = |flow: &Path, extra: &[&str]| {
+        let mut args = vec!["sim", "run", "--dataflow", flow.to_str().unwrap(), "--seconds", "1"];
+        args.extend_from_slice(extra);
+        let out = garmentflow_in(&repo(), &args).output().unwrap();
+        assert!(!out.status.success(), "{:?}", text(&out));
+        text(&out).1
+    };
+    let malformed = dir.join("malformed.yml");
+    std::fs::write(&malformed, "nodes:\n  - id: sim\n    inputs: [unclosed\n").unwrap();
+    let err = run(&malformed, &[]);
+    assert!(err.contains("malformed.yml:"), "{err}");
+
+    let dangling = dir.join("dangling.yml");
+    let sim = std::fs::read_to_string(repo().join("dataflow.sim.yml")).unwrap();
+    std::fs::write(&dangling, sim.replace("source: pose/grasp_pose", "source: posture/grasp_pose")).unwrap();
+    let err = run(&dangling, &[]);
+    assert!(err.contains("dangling.yml") && err.contains("no node sends `posture/grasp_pose`"), "{err}");
+
+    // The cell's hardware dataflow has no simulated cell to run.
+    let err = run(&repo().join("dataflow.yml"), &[]);
+    assert!(err.contains("dataflow.yml: no `node sim` node"), "{err}");
+
+    let err = run(&repo().join("dataflow.sim.yml"), &["--without", "camera"]);
+    assert!(err.contains("no node `camera` to leave out"), "{err}");
+
+    // A node whose settings are wrong is named with the reason.
+    let wrong = dir.join("wrong.yml");
+    let absolute = sim.replace(" config/", &format!(" {}/config/", repo().display()));
+    std::fs::write(&wrong, absolute.replace("GARMENTFLOW_SCENARIO: fd", "GARMENTFLOW_SCENARIO: cr9")).unwrap();
+    let err = run(&wrong, &["--without", "viz"]);
+    assert!(err.contains("wrong.yml: node `sim`") && err.contains("cr9"), "{err}");
+
+    let out = garmentflow_in(&repo(), &["eval", "hanging", "--garments", "XX"]).output().unwrap();
+    assert!(!out.status.success() && text(&out).1.contains("no garment `XX` in the catalogue"), "{:?}", text(&out));
+    let _ = std::fs::remove_dir_all(&dir);
+}
