@@ -9,10 +9,10 @@ table:
   centre: [0.55, 0.0]        # the rectangle the camera sees
   size: [0.9, 1.3]
 peg:                         # a post with a horizontal rod along +x (the garment is hung on the rod)
-  post: [-0.20, 0.32]
+  post: [-0.30, 0.32]
   height: 0.40
-  rod_length: 0.55
-  radius: 0.02
+  rod_length: 0.50           # ends at x 0.20, clear of the garments the cr scenes drop (x ~0.55)
+  radius: 0.035              # half the rod's width: a 4 cm rod let draped shirts slide off
   friction: 1.5
 gripper:
   tool_length: 0.15          # flange to fingertips (safety.yaml's tool_length)

@@ -51,7 +51,7 @@ fn the_simulated_cell_runs_the_same_every_time() {
 #[test]
 fn a_hanging_trial_reports_the_whole_task() {
     let json = temp("hanging").join("trials.json");
-    let args = ["eval", "hanging", "--garments", "TS", "--configs", "fd", "--seconds", "30", "--settle", "2"];
+    let args = ["eval", "hanging", "--garments", "TS", "--configs", "fd", "--seconds", "40", "--settle", "5"];
     let out = garmentflow_in(&repo(), &args).args(["--json", json.to_str().unwrap()]).output().unwrap();
     let (stdout, err) = text(&out);
     assert!(out.status.success(), "{err}");
@@ -67,10 +67,11 @@ fn a_hanging_trial_reports_the_whole_task() {
         "{doc}"
     );
     let ended = run["ended_at"].as_f64().unwrap();
-    assert!((run["sim_time"].as_f64().unwrap() - (ended + 2.0)).abs() < 0.06, "settles 2 s after the end: {doc}");
-    // The table counts the verdict.
-    let hung = trial["hung"].as_bool().unwrap();
-    assert!(stdout.contains(&format!("| fd | {}/1 | {}/1 |", hung as u8, hung as u8)), "{stdout}");
+    assert!((run["sim_time"].as_f64().unwrap() - (ended + 5.0)).abs() < 0.06, "settles 5 s after the end: {doc}");
+    // Carried over the rod, released beyond it, the arm gone home: the shirt still hangs there
+    // 5 s later, by the physics' account, and the table counts it.
+    assert_eq!(trial["hung"], true, "{doc}");
+    assert!(stdout.contains("| fd | 1/1 | 1/1 |"), "{stdout}");
 }
 
 #[test]

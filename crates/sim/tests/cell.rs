@@ -175,28 +175,3 @@ fn a_garment_laid_over_the_rod_hangs_on_it_and_one_dropped_beside_it_does_not() 
     let h = off.hang_outcome(0);
     assert!(!h.success && h.on_rod == 0 && h.lowest < 0.02 && h.raised < 0.2, "{h:?}");
 }
-
-#[test]
-fn a_garment_carried_across_the_peg_and_released_hangs_on_it() {
-    // The hanging tree's motions with config/executive.yaml's poses: to the waypoint in front of
-    // the rod, a second to settle, across the rod, down onto the hook beyond it, release, up and
-    // back over the rod; the shirt is still on the rod 3 s later.
-    let l = layout();
-    let mut cell = Scenario::named("fd", 2, None).unwrap().build(&l).unwrap();
-    let p = region_vertex(&cell);
-    grasp_at(&mut cell, p);
-    assert!(cell.grasp_outcome(0.4).success);
-    let (waypoint, hook) = (Vector3::new(0.08, 0.26, 0.52), Vector3::new(0.08, 0.38, 0.34));
-    let over = hook + Vector3::new(0.0, 0.0, 0.18);
-    script::move_to(&mut cell, 4, waypoint, 0.0, 0.15).unwrap();
-    cell.advance(1.0);
-    script::move_to(&mut cell, 5, over, 0.0, 0.15).unwrap();
-    script::move_to(&mut cell, 6, hook, 0.0, 0.15).unwrap();
-    cell.command_gripper(2, 0.085, 40.0).unwrap();
-    cell.advance(1.0);
-    script::move_to(&mut cell, 7, over, 0.0, 0.15).unwrap();
-    script::move_to(&mut cell, 8, waypoint, 0.0, 0.15).unwrap();
-    cell.advance(3.0);
-    let h = cell.hang_outcome(0);
-    assert!(h.success, "{h:?}");
-}
