@@ -10,9 +10,9 @@ tick_hz: 20                   # tree ticks per second
 attempts: 3                   # perceive ... lift-check tries before giving up
 home_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]   # tool down, beside the table, out of the camera's view
 # The peg (config/sim.yaml: a 7 cm rod along x at y 0.32, 0.40 m up, x -0.30 … 0.20): the
-# garment is carried to the
-# waypoint in front of the rod and held still, across the rod hook_clearance above the hook,
-# then lowered onto the hook on the far side, so that it drapes over the rod.
+# garment is carried to the waypoint in front of the rod and held still, across the rod
+# hook_clearance above the hook, then lowered onto the hook on the far side, so that it drapes
+# over the rod.
 waypoint: [0.08, 0.26, 0.58, 3.14159, 0.0, 0.0]     # in front of the peg
 hook: [0.08, 0.40, 0.34, 3.14159, 0.0, 0.0]         # where the garment is released, beyond the rod
 hook_clearance: 0.24          # metres above the hook the garment crosses the rod
