@@ -17,6 +17,7 @@ waypoint: [0.08, 0.26, 0.58, 3.14159, 0.0, 0.0]     # in front of the peg
 hook: [0.08, 0.40, 0.34, 3.14159, 0.0, 0.0]         # where the garment is released, beyond the rod
 hook_clearance: 0.24          # metres above the hook the garment crosses the rod
 pre_grasp_offset: 0.05        # metres back along the approach (paper: 50 mm)
+insert_depth: 0.02            # metres past the perceived point along the approach (stops at the table)
 lift_height: 0.4              # metres the garment is lifted before the check (paper: 0.4 m)
 speeds:
   joint: 0.8                  # rad/s, free moves

@@ -31,7 +31,8 @@
       <SymmetricGrasp name="ChooseFingerOrder" pose="{grasp}" out="{grasp}"/>
       <ApproachPose name="PreGraspPose" pose="{grasp}" distance="{pre_grasp_offset}" approach="{pre_grasp}"/>
       <MoveJoint name="PreGrasp" target="{pre_grasp}" speed="{joint_speed}"/>
-      <MoveLinear name="Insert" target="{grasp}" speed="{insert_speed}"/>
+      <InsertionPose name="InsertionEnd" pose="{grasp}" out="{inserted}"/>
+      <MoveLinear name="Insert" target="{inserted}" speed="{insert_speed}"/>
       <CloseGripper name="Grasp"/>
       <Translate name="LiftPose" pose="{grasp}" z="{lift_height}" point_down="true" out="{lifted}"/>
       <MoveLinear name="Lift" target="{lifted}" speed="{carry_speed}"/>
@@ -93,6 +94,11 @@
     </Action>
     <Action ID="GiveUp">
       <input_port name="reason" type="std::string">said in the status</input_port>
+    </Action>
+    <Action ID="InsertionPose">
+      <input_port name="pose" type="Pose">the perceived grasp pose</input_port>
+      <input_port name="depth" type="double" default="{insert_depth}">metres on along the pose's Z</input_port>
+      <output_port name="out" type="Pose">where the insertion ends: never under the table top</output_port>
     </Action>
     <Condition ID="IsHolding">
       <input_port name="min_width" type="double" default="{held_min_width}">narrower than this holds nothing, m</input_port>

@@ -34,6 +34,9 @@ pub struct ExecutiveConfig {
     pub hook_clearance: f64,
     /// Metres back along the approach for the pre-grasp.
     pub pre_grasp_offset: f64,
+    /// Metres past the perceived point the fingertips go along the approach, so that the pads
+    /// straddle the fold (the insertion stops at the table top).
+    pub insert_depth: f64,
     /// Metres the grasped garment is lifted.
     pub lift_height: f64,
     /// Joint speed of free moves, rad/s.
@@ -77,6 +80,7 @@ struct Raw {
     hook: [f64; 6],
     hook_clearance: f64,
     pre_grasp_offset: f64,
+    insert_depth: f64,
     lift_height: f64,
     speeds: RawSpeeds,
     gripper: RawGripper,
@@ -176,6 +180,7 @@ impl ExecutiveConfig {
         }
         for (key, v) in [
             ("pre_grasp_offset", raw.pre_grasp_offset),
+            ("insert_depth", raw.insert_depth),
             ("held_min_width", raw.gripper.held_min_width),
             ("hook_clearance", raw.hook_clearance),
         ] {
@@ -225,6 +230,7 @@ impl ExecutiveConfig {
             hook: pose_from_ur(&raw.hook),
             hook_clearance: raw.hook_clearance,
             pre_grasp_offset: raw.pre_grasp_offset,
+            insert_depth: raw.insert_depth,
             lift_height: raw.lift_height,
             joint_speed: raw.speeds.joint,
             insert_speed: raw.speeds.insert,

@@ -73,6 +73,7 @@ impl Executive {
         board.set("motion_timeout_ms", config.motion_timeout_ms);
         for (key, v) in [
             ("pre_grasp_offset", config.pre_grasp_offset),
+            ("insert_depth", config.insert_depth),
             ("lift_height", config.lift_height),
             ("hook_clearance", config.hook_clearance),
             ("joint_speed", config.joint_speed),

@@ -38,6 +38,16 @@ pub fn registry() -> Registry<Cell> {
         || ApproachPose,
     );
     r.register(
+        "InsertionPose",
+        LeafKind::Action,
+        vec![
+            pose_in("pose", "the perceived grasp pose"),
+            PortSpec::input::<f64>("depth", "metres on along the pose's Z").with_default("{insert_depth}"),
+            PortSpec::output::<Target>("out", "where the insertion ends: never under the table top"),
+        ],
+        || InsertionPose,
+    );
+    r.register(
         "SymmetricGrasp",
         LeafKind::Action,
         vec![
@@ -142,6 +152,10 @@ macro_rules! input {
 /// times the D435i's depth noise at the table (about 1 mm at 0.65 m).
 const TABLE_NOISE: f64 = 0.005;
 
+/// How far above the table top the fingertips stop when a pose is put on the table, metres: a
+/// tenth of a millimetre keeps the kinematics' rounding off it.
+const ON_TABLE: f64 = 1e-4;
+
 /// Waits for a perception result newer than its start; succeeds with a grasp, fails after
 /// `max_misses` consecutive frames without one.
 struct WaitForGrasp {
@@ -166,12 +180,11 @@ impl Leaf<Cell> for WaitForGrasp {
             Some(Perception::Grasp { mut pose, .. }) => {
                 // Depth noise puts a point on cloth lying flat a fraction of a millimetre under
                 // the table top, which the envelope refuses; lift such a point onto the table.
-                // Deeper is a calibration fault, left for the envelope to refuse. A tenth of a
-                // millimetre above the top keeps the kinematics' rounding off it.
+                // Deeper is a calibration fault, left for the envelope to refuse.
                 let table_z = ctx.world.config.envelope.table_z;
                 let z = &mut pose.translation.vector.z;
-                if *z < table_z + 1e-4 && *z >= table_z - TABLE_NOISE {
-                    *z = table_z + 1e-4;
+                if *z < table_z + ON_TABLE && *z >= table_z - TABLE_NOISE {
+                    *z = table_z + ON_TABLE;
                 }
                 match ctx.output("grasp", Target(pose)) {
                     Ok(()) => Status::Success,
@@ -199,6 +212,22 @@ impl Leaf<Cell> for ApproachPose {
         let d = input!(ctx, f64, "distance");
         ctx.output("approach", Target(pose * Translation3::new(0.0, 0.0, -d)))
             .map_or_else(|e| ctx.fail(e), |_| Status::Success)
+    }
+}
+
+/// `out` = `pose` moved `depth` on along its own Z, past the cloth's surface so that the pads
+/// straddle the fold, but no lower than just above the table top (the fingertips stop there).
+struct InsertionPose;
+impl Leaf<Cell> for InsertionPose {
+    fn tick(&mut self, ctx: &mut Ctx<'_, Cell>) -> Status {
+        let Target(pose) = input!(ctx, Target, "pose");
+        let depth = input!(ctx, f64, "depth");
+        let mut end = pose * Translation3::new(0.0, 0.0, depth);
+        let floor = ctx.world.config.envelope.table_z + ON_TABLE;
+        if end.translation.vector.z < floor && pose.translation.vector.z >= floor {
+            end.translation.vector.z = floor;
+        }
+        ctx.output("out", Target(end)).map_or_else(|e| ctx.fail(e), |_| Status::Success)
     }
 }
 

@@ -51,7 +51,7 @@ fn line_of(find: &str) -> usize {
 #[test]
 fn the_shipped_configuration_loads() {
     let c = load_with("robot: ur5", "robot: ur5").unwrap();
-    assert_eq!((c.attempts, c.lift_height, c.pre_grasp_offset), (3, 0.4, 0.05));
+    assert_eq!((c.attempts, c.lift_height, c.pre_grasp_offset, c.insert_depth), (3, 0.4, 0.05, 0.02));
 }
 
 #[test]
@@ -62,6 +62,7 @@ fn bad_values_name_the_file_and_line() {
         ("  joint: 0.8", "  joint: 2.5", "speeds.joint 2.5 exceeds the safety envelope's 1"),
         ("  insert: 0.05", "  insert: -1", "insert must be a positive number"),
         ("lift_height: 0.4", "lift_height: .nan", "lift_height must be a positive number"),
+        ("insert_depth: 0.02", "insert_depth: -0.01", "insert_depth must be a non-negative number"),
     ] {
         let err = load_with(find, replace).unwrap_err();
         let at = format!("executive.yaml:{}:", line_of(find));
@@ -79,7 +80,7 @@ fn unknown_keys_and_missing_files_are_errors() {
     );
     let err = load_with("tree: ../behaviors/trees/hang_garment.xml", "tree: nowhere.xml").unwrap_err();
     assert!(err.contains("nowhere.xml does not exist"), "{err}");
-    let err = load_with("hook: [0.08, 0.38, 0.34, 3.14159, 0.0, 0.0]", "hook: [0.2, 0.5]").unwrap_err();
+    let err = load_with("hook: [0.08, 0.40, 0.34, 3.14159, 0.0, 0.0]", "hook: [0.2, 0.5]").unwrap_err();
     assert!(err.contains(&format!("executive.yaml:{}:", line_of("hook:"))), "{err}");
 }
 

@@ -125,6 +125,7 @@ impl ScriptedCell {
             if tip.z > self.grasped_at_z + 0.05 && *slips > 0 {
                 *slips -= 1;
                 g.held = false;
+                g.region.z = 0.01; // falls back onto the table
                 self.width = 0.0;
             } else {
                 g.region = Point3::from(tip);

@@ -112,16 +112,17 @@ pub fn line_move(cell: &mut SimCell, id: u64, tool: &Isometry3<f64>, speed: f64)
 }
 
 /// The paper's grasp along a perceived pose, as the executive moves it: a joint move to the
-/// pre-grasp, a straight insertion at 5 cm/s to `grasp` (lifted to the table top if perception
-/// put it under), closing, and a straight lift of `lift` metres at 15 cm/s turning the tool
-/// to point down with its heading kept. Errors are unreachable poses.
+/// pre-grasp, a straight insertion at 5 cm/s to `grasp` and `depth` metres on along its approach
+/// (stopping at the table top), closing, and a straight lift of `lift` metres at 15 cm/s turning
+/// the tool to point down with its heading kept. Errors are unreachable poses.
 pub fn grasp_along(
     cell: &mut SimCell,
     grasp: &Isometry3<f64>,
     pre_grasp: &Isometry3<f64>,
+    depth: f64,
     lift: f64,
 ) -> Result<(), SimError> {
-    let mut grasp = *grasp;
+    let mut grasp = grasp * Translation3::new(0.0, 0.0, depth);
     grasp.translation.vector.z = grasp.translation.vector.z.max(cell.layout.table.z);
     joint_move(cell, 1, pre_grasp, 0.8)?;
     line_move(cell, 2, &grasp, 0.05)?;

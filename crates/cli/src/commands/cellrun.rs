@@ -42,6 +42,8 @@ pub struct CellRun {
     pub attempt: i64,
     /// The tree's last failure, `node: reason` (empty if none).
     pub last_failure: String,
+    /// Every failure the tree reported, in order (a repeat of the one before is not listed).
+    pub failures: Vec<String>,
     /// The physics saw the region grasped and lifted at some point.
     pub grasped: bool,
     /// The physics' last word: a garment rests on the peg.
@@ -95,8 +97,12 @@ pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Resu
                 }
                 let (node, reason) = (string(s.metadata, "failed_node"), string(s.metadata, "last_failure"));
                 if let (Some(node), Some(reason)) = (node, reason) {
+                    let line = format!("{node}: {reason}");
+                    if !reason.is_empty() && run.failures.last() != Some(&line) {
+                        run.failures.push(line.clone());
+                    }
                     if !reason.is_empty() {
-                        run.last_failure = format!("{node}: {reason}");
+                        run.last_failure = line;
                     }
                 }
                 if run.ended_at.is_none() && matches!(run.phase.as_str(), "succeeded" | "failed" | "halted") {

@@ -11,6 +11,7 @@ use clap::{Args, Subcommand};
 use garmentflow_camera::read_depth_png;
 use garmentflow_dataset::eval::{markdown, Evaluation};
 use garmentflow_dataset::{read_manifest, Split};
+use garmentflow_executive::ExecutiveConfig;
 use garmentflow_segmenter::onnx::OnnxSegmenter;
 use garmentflow_segmenter::{read_mask_png, Segmenter};
 use garmentflow_types::InputError;
@@ -71,6 +72,13 @@ enum What {
         /// Lift height a grasp is judged at, metres (the paper's 0.4 m).
         #[arg(long, default_value_t = 0.4)]
         lift: f64,
+        /// The executive's settings: its `insert_depth` (how far past the perceived point the
+        /// fingertips go along the approach) is the benchmark's too.
+        #[arg(long, default_value = "config/executive.yaml")]
+        executive: PathBuf,
+        /// Override the insertion depth, metres.
+        #[arg(long)]
+        insert_depth: Option<f64>,
         /// Also write every trial as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -183,7 +191,29 @@ pub fn run(args: &EvalArgs) -> ExitCode {
         What::Segmentation { model, data, splits, json, threads } => {
             segmentation(model, data, splits, json.as_deref(), *threads)
         }
-        What::Grasping { layout, profile, scenarios, scenes, first_seed, strategies, jobs, lift, json } => {
+        What::Grasping {
+            layout,
+            profile,
+            scenarios,
+            scenes,
+            first_seed,
+            strategies,
+            jobs,
+            lift,
+            executive,
+            insert_depth,
+            json,
+        } => {
+            let insert_depth = match insert_depth {
+                Some(d) => *d,
+                None => match ExecutiveConfig::from_yaml_file(executive) {
+                    Ok(c) => c.insert_depth,
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(1);
+                    }
+                },
+            };
             let e = GraspingEval {
                 layout: layout.clone(),
                 profile: profile.clone(),
@@ -191,6 +221,7 @@ pub fn run(args: &EvalArgs) -> ExitCode {
                 seeds: (*first_seed..first_seed + scenes).collect(),
                 strategies: strategies.clone(),
                 jobs: *jobs,
+                insert_depth,
                 lift: *lift,
             };
             grasping(&e, json.as_deref())

@@ -34,6 +34,8 @@ pub struct GraspingEval {
     pub strategies: Vec<String>,
     /// Worker threads.
     pub jobs: usize,
+    /// How far past the perceived point the fingertips go along the approach, metres.
+    pub insert_depth: f64,
     /// Lift height the grasp is judged at, metres.
     pub lift: f64,
 }
@@ -68,6 +70,7 @@ fn scene_trials(
     scenario: &str,
     seed: u64,
     strategies: &[String],
+    insert_depth: f64,
     lift: f64,
 ) -> Result<Vec<Trial>, String> {
     let mut cell = Scenario::named(scenario, seed, None).and_then(|s| s.build(layout)).map_err(|e| e.to_string())?;
@@ -94,7 +97,7 @@ fn scene_trials(
         };
         cell.restore(&saved).map_err(|e| e.to_string())?;
         let (grasp, pre) = (isometry(&estimate.pose.grasp), isometry(&estimate.pose.pre_grasp));
-        trials.push(match script::grasp_along(&mut cell, &grasp, &pre, lift) {
+        trials.push(match script::grasp_along(&mut cell, &grasp, &pre, insert_depth, lift) {
             Err(e) => trial(false, format!("not executed: {e}")),
             Ok(()) => {
                 let g = cell.grasp_outcome(lift);
@@ -139,7 +142,7 @@ pub fn evaluate(e: &GraspingEval) -> Result<Vec<Trial>, InputError> {
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some((scenario, seed)) = scenes.get(k) else { break };
-                let r = scene_trials(&layout, &profile, scenario, *seed, &e.strategies, e.lift);
+                let r = scene_trials(&layout, &profile, scenario, *seed, &e.strategies, e.insert_depth, e.lift);
                 eprintln!(
                     "scene {scenario} seed {seed}: {}",
                     match &r {
