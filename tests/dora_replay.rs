@@ -9,7 +9,10 @@ use garmentflow_nodes::recording::{read_recording, Recorded};
 use garmentflow_nodes::Payload;
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
 }
 
 /// A dataflow for this test: the perception nodes of dataflow.replay.yml run from the test's
@@ -189,6 +192,21 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     ] {
         assert_eq!(recorded.iter().filter(|m| m.topic == topic).count(), 3, "{topic}");
     }
+    // Every output is stamped when it is sent, so the recording gives each hop's latency.
+    for m in &recorded {
+        let Some(dora_node_api::Parameter::Integer(sent)) = m.metadata.get("sent_ns") else {
+            panic!("{} has no sent_ns", m.topic)
+        };
+        assert!((*sent as u64) <= m.log_time && m.log_time - (*sent as u64) < 5_000_000_000, "{}", m.topic);
+    }
+    let latency =
+        Command::new(env!("CARGO_BIN_EXE_garmentflow")).args(["latency", "run.mcap"]).current_dir(&dir).output();
+    let text = String::from_utf8_lossy(&latency.as_ref().unwrap().stdout).into_owned();
+    assert!(
+        text.contains("hop to the recorder")
+            && text.lines().any(|l| l.starts_with("camera/depth") && l.contains(" 3 ")),
+        "{text}"
+    );
     // Replay from the dataflow attached to the recording.
     garmentflow(&["replay", "run.mcap", "--replace", "camera", "-o", "replayed.mcap", "--stop-after", "6s"]);
     let replayed = read_recording(&dir.join("replayed.mcap")).unwrap();

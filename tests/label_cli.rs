@@ -61,7 +61,9 @@ fn label(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_garmentflow"))
         .arg("label")
         .args(args)
-        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."))
+        .current_dir(
+            Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../.."),
+        )
         .output()
         .unwrap()
 }

@@ -18,7 +18,8 @@ fn close(a: &Value, b: &Value, tol: f64, what: &str) {
 
 #[test]
 fn every_scene_and_strategy_matches_the_reference() {
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data");
+    let data = Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+        .join("../../tests/data");
     let mut compared = 0;
     for scene in std::fs::read_dir(&data).unwrap() {
         let dir = scene.unwrap().path();

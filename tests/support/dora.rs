@@ -10,7 +10,10 @@ use serde_yaml::{Mapping, Value};
 
 /// The repository root.
 pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
 }
 
 /// Writes `nodes` plus a recorder of `topics` (`node/output`, into `<dir>/run.mcap`) as

@@ -116,7 +116,9 @@ mod tests {
     use super::*;
 
     fn config(name: &str) -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config").join(name)
+        Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+            .join("../../config")
+            .join(name)
     }
 
     #[test]

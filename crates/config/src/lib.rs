@@ -241,7 +241,8 @@ mod tests {
 
     #[test]
     fn every_shipped_profile_loads() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/regions");
+        let dir = Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+            .join("../../config/regions");
         let mut names = Vec::new();
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();

@@ -6,7 +6,7 @@ use garmentflow_behaviors::{nodes_model_xml, Tree};
 use garmentflow_executive::{registry, Cell, ExecutiveConfig};
 
 fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../..")
 }
 
 #[test]

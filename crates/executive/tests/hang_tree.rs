@@ -16,8 +16,11 @@ const TICK: Duration = Duration::from_millis(50);
 const WAYPOINTS_PER_TICK: usize = 8;
 
 fn config() -> ExecutiveConfig {
-    ExecutiveConfig::from_yaml_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/executive.yaml"))
-        .unwrap_or_else(|e| panic!("{e}"))
+    ExecutiveConfig::from_yaml_file(
+        &Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+            .join("../../config/executive.yaml"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The garment: a region point that follows the fingers while held.

@@ -57,7 +57,11 @@ mod tests {
     use std::path::Path;
 
     fn envelope() -> Envelope {
-        Envelope::from_yaml_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/safety.yaml")).unwrap()
+        Envelope::from_yaml_file(
+            &Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+                .join("../../config/safety.yaml"),
+        )
+        .unwrap()
     }
 
     // config/executive.yaml's home: tool down, beside the table.

@@ -100,7 +100,8 @@ fn insertion_follows_the_straight_line() {
 
 #[test]
 fn the_cell_envelope_loads_and_bad_files_name_the_line() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let root = std::path::Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+        .join("../..");
     let e = Envelope::from_yaml_file(&root.join("config/safety.yaml")).unwrap();
     assert_eq!((e.max_linear_speed, e.tool_length), (0.25, 0.15));
     let dir = std::env::temp_dir().join(format!("gf-env-{}", std::process::id()));

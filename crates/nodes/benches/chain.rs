@@ -10,7 +10,7 @@ use dora_node_api::{DoraArray, IntoArrow, MetadataParameters};
 use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../..")
 }
 
 type Message = (String, MetadataParameters, DoraArray);

@@ -22,6 +22,19 @@ pub struct TopicLatency {
     pub max_ms: f64,
 }
 
+/// Per-output latencies of the hop from the sending node to the recorder: the receive time
+/// minus the output's `sent_ns` stamp (see [`crate::SENT_NS`]), for every output that has one.
+pub fn hop_latencies(messages: &[Recorded]) -> Vec<TopicLatency> {
+    let mut per_topic: HashMap<&str, Vec<f64>> = HashMap::new();
+    for m in messages {
+        if let Some(dora_node_api::Parameter::Integer(sent)) = m.metadata.get(crate::SENT_NS) {
+            let ms = (m.log_time as i128 - *sent as i128) as f64 / 1e6;
+            per_topic.entry(&m.topic).or_default().push(ms);
+        }
+    }
+    statistics(per_topic)
+}
+
 /// Per-output latencies relative to `reference`, in order of median; messages without a frame
 /// id, and those whose frame's reference was not recorded before them, are skipped.
 pub fn frame_latencies(messages: &[Recorded], reference: &str) -> Vec<TopicLatency> {
@@ -44,6 +57,11 @@ pub fn frame_latencies(messages: &[Recorded], reference: &str) -> Vec<TopicLaten
             per_topic.entry(&m.topic).or_default().push((m.log_time - t0) as f64 / 1e6);
         }
     }
+    statistics(per_topic)
+}
+
+/// Median, 90th percentile and maximum of each topic's samples, in order of median.
+fn statistics(per_topic: HashMap<&str, Vec<f64>>) -> Vec<TopicLatency> {
     let mut out: Vec<TopicLatency> = per_topic
         .into_iter()
         .map(|(topic, mut v)| {
@@ -94,5 +112,19 @@ mod tests {
             (l[1].topic.as_str(), l[1].frames, l[1].median_ms, l[1].p90_ms, l[1].max_ms),
             ("pose/grasp_pose", 4, 6.0, 8.0, 8.0)
         );
+    }
+
+    #[test]
+    fn a_hop_is_the_receive_time_minus_the_send_stamp() {
+        let mut m = Vec::new();
+        for (k, hop_us) in [300u64, 500, 400].iter().enumerate() {
+            let mut r = msg("camera/depth", "f", 10 + k as u64);
+            r.metadata.insert(crate::SENT_NS.into(), Parameter::Integer((r.log_time - hop_us * 1000) as i64));
+            m.push(r);
+        }
+        m.push(msg("pose/grasp_pose", "f", 20)); // recorded before stamps existed: no hop
+        let h = hop_latencies(&m);
+        assert_eq!(h.len(), 1);
+        assert_eq!((h[0].topic.as_str(), h[0].frames, h[0].median_ms, h[0].max_ms), ("camera/depth", 3, 0.4, 0.5));
     }
 }

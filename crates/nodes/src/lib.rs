@@ -106,8 +106,14 @@ pub fn linger(events: &mut EventStream) {
     }
 }
 
-/// Sends one payload as output `output`.
-pub fn send(node: &mut DoraNode, output: String, params: MetadataParameters, payload: Payload) -> eyre::Result<()> {
+/// Metadata key of the wall-clock time an output was handed to dora, ns since the Unix epoch
+/// (Integer): a recorder's receive time minus it is the hop's latency (`garmentflow latency`).
+pub const SENT_NS: &str = "sent_ns";
+
+/// Sends one payload as output `output`, stamped with [`SENT_NS`].
+pub fn send(node: &mut DoraNode, output: String, mut params: MetadataParameters, payload: Payload) -> eyre::Result<()> {
+    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    params.insert(SENT_NS.into(), dora_node_api::Parameter::Integer(now.as_nanos() as i64));
     let sent = match payload {
         Payload::U8(v) => node.send_output(output.into(), params, v.into_arrow()),
         Payload::U16(v) => node.send_output(output.into(), params, v.into_arrow()),

@@ -14,7 +14,7 @@ use garmentflow_motion::UrModel;
 use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../..")
 }
 
 type Message = (String, MetadataParameters, DoraArray);

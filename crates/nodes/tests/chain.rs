@@ -9,7 +9,7 @@ use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
 use garmentflow_perception::{GraspEstimate, GraspParams, Strategy};
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../..")
 }
 
 type Message = (String, MetadataParameters, DoraArray);

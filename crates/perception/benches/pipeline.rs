@@ -17,7 +17,8 @@ use garmentflow_surface_variation::{
 };
 
 fn stages(c: &mut Criterion) {
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/sample");
+    let scene = Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+        .join("../../tests/data/sample");
     let frame = load_depth_frame(&scene.join("depth.png"), &scene.join("camera.yaml")).expect("sample scene");
     let mask = read_mask_png(&scene.join("mask.png")).expect("sample mask");
     let (depth, camera) = (&frame.depth, &frame.camera);

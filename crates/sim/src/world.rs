@@ -169,7 +169,8 @@ impl CellLayout {
 
     /// The layout in the repository's `config/sim.yaml` (for tests and benchmarks).
     pub fn repository_default() -> Result<Self, InputError> {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sim.yaml");
+        let root = Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+            .join("../../config/sim.yaml");
         Self::from_yaml_file(&root)
     }
 

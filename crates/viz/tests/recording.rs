@@ -6,7 +6,8 @@ use garmentflow_viz::{recorded_entities, CellLog};
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion};
 
 fn camera() -> CameraModel {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/camera.yaml");
+    let path = std::path::Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+        .join("../../config/camera.yaml");
     CameraModel::from_yaml_file(&path).unwrap()
 }
 

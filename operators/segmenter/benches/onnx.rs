@@ -18,8 +18,11 @@ fn models() -> PathBuf {
 }
 
 fn bench(c: &mut Criterion) {
-    let depth =
-        read_depth_png(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/sample/depth.png")).unwrap();
+    let depth = read_depth_png(
+        &Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+            .join("../../tests/data/sample/depth.png"),
+    )
+    .unwrap();
     let dir = models();
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap_or_else(|e| {

@@ -11,7 +11,7 @@ use garmentflow_segmenter::onnx::OnnxSegmenter;
 use garmentflow_segmenter::{read_mask_png, Segmenter};
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../..")
 }
 
 #[test]

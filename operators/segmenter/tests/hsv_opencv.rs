@@ -5,7 +5,11 @@ use garmentflow_segmenter::rgb_to_hsv;
 
 #[test]
 fn equals_opencv() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/hsv_opencv.txt")).unwrap();
+    let text = std::fs::read_to_string(format!(
+        "{}/tests/fixtures/hsv_opencv.txt",
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())
+    ))
+    .unwrap();
     let mut checked = 0;
     for line in text.lines().filter(|l| !l.starts_with('#')) {
         let v: Vec<u8> = line.split_whitespace().map(|x| x.parse().unwrap()).collect();

@@ -7,7 +7,7 @@ use garmentflow_skeletoniser::{skeletonize, LUT};
 use garmentflow_types::Mask;
 
 fn fixtures() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("tests/fixtures")
 }
 
 #[test]
