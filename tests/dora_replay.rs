@@ -194,7 +194,7 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     }
     // Every output is stamped when it is sent, so the recording gives each hop's latency.
     for m in &recorded {
-        let Some(dora_node_api::Parameter::Integer(sent)) = m.metadata.get("sent_ns") else {
+        let Some(dora_node_api::Parameter::Integer(sent)) = m.metadata.get(garmentflow_nodes::SENT_NS) else {
             panic!("{} has no sent_ns", m.topic)
         };
         assert!((*sent as u64) <= m.log_time && m.log_time - (*sent as u64) < 5_000_000_000, "{}", m.topic);

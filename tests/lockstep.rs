@@ -32,12 +32,13 @@ fn text(out: &Output) -> (String, String) {
 
 #[test]
 fn the_simulated_cell_runs_the_same_every_time() {
-    // Two runs side by side, one started elsewhere (the dataflow's paths are its folder's).
+    // Two runs, the second started elsewhere (the dataflow's paths are its folder's), and with a
+    // variable in this process's environment that the dataflow's own env must win over.
     let elsewhere = temp("elsewhere");
     let flow = repo().join("dataflow.sim.yml");
     let args = ["sim", "run", "--dataflow", flow.to_str().unwrap(), "--without", "viz", "--seconds", "10"];
     let first = garmentflow_in(&repo(), &args).output().unwrap();
-    let second = garmentflow_in(&elsewhere, &args).output().unwrap();
+    let second = garmentflow_in(&elsewhere, &args).env("GARMENTFLOW_GARMENT", "D2").output().unwrap();
     let (out, err) = text(&first);
     assert!(first.status.success(), "{err}");
     assert_eq!(text(&first), text(&second), "two lockstep runs differ");

@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use garmentflow_behaviors::{Ctx, Leaf, LeafKind, PortSpec, Registry, Status};
 use garmentflow_motion::ur::joint_cost;
-use garmentflow_motion::{joint_interpolation, path_duration, straight_line, Joints};
+use garmentflow_motion::{joint_interpolation, path_duration, stop_at_floor, straight_line, Joints};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use crate::cell::{Cell, MoveKind, Perception, Target};
@@ -216,17 +216,14 @@ impl Leaf<Cell> for ApproachPose {
 }
 
 /// `out` = `pose` moved `depth` on along its own Z, past the cloth's surface so that the pads
-/// straddle the fold, but no lower than just above the table top (the fingertips stop there).
+/// straddle the fold, but stopping on its approach line just above the table top.
 struct InsertionPose;
 impl Leaf<Cell> for InsertionPose {
     fn tick(&mut self, ctx: &mut Ctx<'_, Cell>) -> Status {
         let Target(pose) = input!(ctx, Target, "pose");
         let depth = input!(ctx, f64, "depth");
-        let mut end = pose * Translation3::new(0.0, 0.0, depth);
         let floor = ctx.world.config.envelope.table_z + ON_TABLE;
-        if end.translation.vector.z < floor && pose.translation.vector.z >= floor {
-            end.translation.vector.z = floor;
-        }
+        let end = stop_at_floor(&pose, &(pose * Translation3::new(0.0, 0.0, depth)), floor);
         ctx.output("out", Target(end)).map_or_else(|e| ctx.fail(e), |_| Status::Success)
     }
 }

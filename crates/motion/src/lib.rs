@@ -8,6 +8,6 @@ pub mod path;
 pub mod ur;
 
 pub use envelope::{Envelope, Refusal};
-pub use line::straight_line;
+pub use line::{stop_at_floor, straight_line};
 pub use path::{joint_interpolation, path_duration};
 pub use ur::{Joints, UrModel};

@@ -7,6 +7,22 @@ use nalgebra::Isometry3;
 use crate::envelope::{Envelope, Refusal};
 use crate::ur::{max_step, Joints, UrModel};
 
+/// Where a straight move from `from` to `to` first reaches height `floor`: `to` itself when it is
+/// not below the floor (or `from` already is, which is the envelope's to refuse); otherwise the
+/// point of the line at the floor, with `to`'s orientation. An insertion that would end under the
+/// table top stops on it, on its approach line rather than beside it.
+pub fn stop_at_floor(from: &Isometry3<f64>, to: &Isometry3<f64>, floor: f64) -> Isometry3<f64> {
+    let (a, b) = (from.translation.vector, to.translation.vector);
+    if b.z >= floor || a.z < floor {
+        return *to;
+    }
+    let s = (a.z - floor) / (a.z - b.z); // in [0, 1): a above or on the floor, b below it
+    let mut end = *to;
+    end.translation.vector = a + (b - a) * s;
+    end.translation.vector.z = floor; // exact, whatever the rounding
+    end
+}
+
 /// Joint waypoints for moving the flange in a straight line from `start` (joints) to `goal`,
 /// sampled every `step` metres (at least one segment). A joint jump larger than `max_jump`
 /// radians between neighbouring samples is refused as a discontinuity.

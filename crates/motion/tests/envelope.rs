@@ -2,7 +2,7 @@
 
 use std::f64::consts::PI;
 
-use garmentflow_motion::{straight_line, Envelope, Refusal, UrModel};
+use garmentflow_motion::{stop_at_floor, straight_line, Envelope, Refusal, UrModel};
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 const M: UrModel = UrModel::UR5;
@@ -118,4 +118,24 @@ fn the_cell_envelope_loads_and_bad_files_name_the_line() {
         Some(text.lines().position(|l| l.starts_with("max_linear_speed")).unwrap() + 1)
     );
     std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn an_insertion_under_the_table_stops_on_it_along_its_line() {
+    let tilted = nalgebra::UnitQuaternion::from_euler_angles(PI - 0.5, 0.0, 0.0);
+    let from = Isometry3::from_parts(Translation3::new(0.5, 0.0, 0.01), tilted);
+    let along = |d: f64| from * Translation3::new(0.0, 0.0, d);
+    // 2 cm on along a tilted approach ends under the table: it stops on the floor, on the line.
+    let end = stop_at_floor(&from, &along(0.02), 0.0);
+    let (a, b, e) = (from.translation.vector, along(0.02).translation.vector, end.translation.vector);
+    assert_eq!(e.z, 0.0);
+    assert!(((e - a).cross(&(b - a))).norm() < 1e-12, "{e} is off the line {a} → {b}");
+    assert!((e - a).norm() < (b - a).norm());
+    assert_eq!(end.rotation, from.rotation);
+    // Ending above the floor, or starting under it (the envelope's to refuse), changes nothing.
+    assert_eq!(stop_at_floor(&from, &along(0.005), 0.0), along(0.005));
+    let under = Isometry3::from_parts(Translation3::new(0.5, 0.0, -0.01), tilted);
+    assert_eq!(stop_at_floor(&under, &(under * Translation3::new(0.0, 0.0, 0.02)), 0.0).translation.vector.z, {
+        (under * Translation3::new(0.0, 0.0, 0.02)).translation.vector.z
+    });
 }

@@ -81,10 +81,13 @@ fn iceoryx2_hop(c: &mut Criterion) {
                 let sample = publisher.loan_slice_uninit(WIDTH * HEIGHT).unwrap().write_from_slice(&depth);
                 sample.send().unwrap();
                 notifier.notify().unwrap();
+                let mut waits = 0;
                 let ack = loop {
                     if let Some(a) = subscriber.receive().unwrap() {
                         break *a.payload();
                     }
+                    waits += 1;
+                    assert!(waits <= 10, "no acknowledgement within 10 s: the far end is gone");
                     listener.timed_wait(|_| {}, Duration::from_secs(1)).unwrap();
                 };
                 black_box(ack);

@@ -10,7 +10,9 @@
 //! benchmark harness (`garmentflow eval hanging`) and the determinism tests use it.
 //!
 //! Each tick carries the simulated time as [`CLOCK_NS`] in its metadata: nodes that keep time
-//! (the executive's timeouts and sleeps) read it instead of the wall clock.
+//! (the executive's timeouts and sleeps) read it instead of the wall clock. A timer of period p
+//! first fires at p (not at 0). A stage that panics ends the run: there is no `restart_policy`
+//! here, and a message loop that never settles within one instant is an error, not a hang.
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::path::{Path, PathBuf};
@@ -24,6 +26,13 @@ use crate::Stage;
 
 /// Metadata key of a tick's simulated time since the start, nanoseconds (Integer).
 pub const CLOCK_NS: &str = "lockstep_clock_ns";
+
+/// Deliveries allowed within one instant before the run is refused as a loop (a node answering
+/// its own output, directly or round a cycle): the sim dataflow needs a few dozen.
+const MAX_DELIVERIES_PER_INSTANT: usize = 100_000;
+
+/// The longest timer period accepted, milliseconds (a day).
+const MAX_PERIOD_MS: u64 = 86_400_000;
 
 /// The simulated time a lockstep tick carries, if `metadata` is one.
 pub fn clock_of(metadata: &MetadataParameters) -> Option<Duration> {
@@ -112,11 +121,6 @@ impl Dataflow {
     pub fn dir(&self) -> &Path {
         self.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
     }
-
-    /// The node with this id.
-    pub fn node_mut(&mut self, id: &str) -> Option<&mut NodeSpec> {
-        self.nodes.iter_mut().find(|n| n.id == id)
-    }
 }
 
 fn scalar(v: &Value) -> Option<String> {
@@ -137,7 +141,7 @@ fn node_spec(n: &Value) -> Result<NodeSpec, String> {
         return Err(format!("`{id}`: quoted `args` are not supported here: {args}"));
     }
     let mut env = BTreeMap::new();
-    if let Some(map) = n.get("env").and_then(Value::as_mapping) {
+    if let Some(map) = mapping(n, "env", &id)? {
         for (k, v) in map {
             let (Some(k), Some(v)) = (scalar(k), scalar(v)) else {
                 return Err(format!("`{id}`: env entries must be scalars"));
@@ -146,7 +150,7 @@ fn node_spec(n: &Value) -> Result<NodeSpec, String> {
         }
     }
     let mut inputs = Vec::new();
-    if let Some(map) = n.get("inputs").and_then(Value::as_mapping) {
+    if let Some(map) = mapping(n, "inputs", &id)? {
         for (k, v) in map {
             let input = scalar(k).ok_or(format!("`{id}`: an input name is not a string"))?;
             let source = match v {
@@ -167,19 +171,29 @@ fn node_spec(n: &Value) -> Result<NodeSpec, String> {
     Ok(NodeSpec { id, path, args: args.split_whitespace().map(str::to_string).collect(), env, inputs, outputs })
 }
 
+/// Field `key` of node `id`: absent, or a mapping.
+fn mapping<'a>(n: &'a Value, key: &str, id: &str) -> Result<Option<&'a serde_yaml::Mapping>, String> {
+    match n.get(key) {
+        None | Some(Value::Null) => Ok(None),
+        Some(Value::Mapping(m)) => Ok(Some(m)),
+        Some(_) => Err(format!("`{id}`: `{key}` is not a mapping")),
+    }
+}
+
 fn parse_source(s: &str) -> Result<Source, String> {
     let parts: Vec<&str> = s.split('/').collect();
     match parts.as_slice() {
         ["dora", "timer", unit, n] => {
             let n: u64 = n.parse().map_err(|_| format!("bad timer period in `{s}`"))?;
             let period_ms = match *unit {
-                "millis" => n,
-                "secs" => n * 1000,
+                "millis" => Some(n),
+                "secs" => n.checked_mul(1000),
                 _ => return Err(format!("unknown timer unit in `{s}`")),
             };
-            if period_ms == 0 {
-                return Err(format!("zero timer period in `{s}`"));
-            }
+            let period_ms = period_ms.filter(|p| (1..=MAX_PERIOD_MS).contains(p));
+            let Some(period_ms) = period_ms else {
+                return Err(format!("timer period in `{s}` is not between 1 ms and a day"));
+            };
             Ok(Source::Timer { period_ms })
         }
         [node, output] if !node.is_empty() && !output.is_empty() => {
@@ -230,6 +244,10 @@ impl Lockstep {
         mut build: impl FnMut(&NodeSpec) -> eyre::Result<Option<Box<dyn Stage>>>,
     ) -> eyre::Result<Self> {
         let ids: Vec<String> = flow.nodes.iter().map(|n| n.id.clone()).collect();
+        let timed = flow.nodes.iter().any(|n| n.inputs.iter().any(|(_, s)| matches!(s, Source::Timer { .. })));
+        if !timed {
+            eyre::bail!("{}: no node takes a timer, so nothing would ever run", flow.file.display());
+        }
         let mut stages = Vec::new();
         for n in &flow.nodes {
             stages.push(build(n).map_err(|e| eyre::eyre!("{}: node `{}`: {e:#}", flow.file.display(), n.id))?);
@@ -247,9 +265,6 @@ impl Lockstep {
                 }
             }
         }
-        if timers.is_empty() {
-            eyre::bail!("{}: no node takes a timer, so nothing would ever run", flow.file.display());
-        }
         Ok(Self { ids, stages, routes, timers, now_ms: 0, queue: VecDeque::new() })
     }
 
@@ -260,7 +275,8 @@ impl Lockstep {
 
     /// Moves the clock to the next instant a timer fires, fires every timer due then (in file
     /// order) and delivers everything that follows from them. `watch` sees every message sent.
-    pub fn step(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) {
+    /// Fails when the messages of one instant never settle (a loop in the graph).
+    pub fn step(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Result<()> {
         let next = self.timers.iter().map(|(p, ..)| (self.now_ms / p + 1) * p).min().expect("timers are not empty");
         self.now_ms = next;
         let due: Vec<(usize, String)> =
@@ -269,31 +285,36 @@ impl Lockstep {
             let mut metadata = MetadataParameters::new();
             metadata.insert(CLOCK_NS.into(), Parameter::Integer((next * 1_000_000) as i64));
             self.queue.push_back(Delivery { to, input, metadata, data: Payload::U8(Vec::new()).into_arrow() });
-            self.deliver_all(watch);
         }
-    }
-
-    /// Runs until the simulated clock reaches `until`.
-    pub fn run_until(&mut self, until: Duration, watch: &mut dyn FnMut(&Sent<'_>)) {
-        while self.now() < until {
-            self.step(watch);
-        }
+        self.deliver_all(watch)
     }
 
     /// Stops every node (each one's `on_stop`, in file order) and delivers what they send.
-    pub fn stop(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) {
+    pub fn stop(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Result<()> {
         for from in 0..self.stages.len() {
             let mut out = Outbox::default();
             if let Some(stage) = self.stages[from].as_mut() {
                 stage.on_stop(&mut out);
             }
             self.route(from, &mut out, watch);
-            self.deliver_all(watch);
+            self.deliver_all(watch)?;
         }
+        Ok(())
     }
 
-    fn deliver_all(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) {
+    fn deliver_all(&mut self, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Result<()> {
+        let mut delivered = 0;
         while let Some(d) = self.queue.pop_front() {
+            delivered += 1;
+            if delivered > MAX_DELIVERIES_PER_INSTANT {
+                eyre::bail!(
+                    "at {:.3} s the messages never settle ({} deliveries, the last to `{}` input `{}`): a loop in the graph?",
+                    self.now().as_secs_f64(),
+                    MAX_DELIVERIES_PER_INSTANT,
+                    self.ids[d.to],
+                    d.input
+                );
+            }
             let mut out = Outbox::default();
             let Some(stage) = self.stages[d.to].as_mut() else { continue };
             if let Err(e) = stage.on_input(&d.input, &d.metadata, &d.data, &mut out) {
@@ -302,6 +323,7 @@ impl Lockstep {
             }
             self.route(d.to, &mut out, watch);
         }
+        Ok(())
     }
 
     fn route(&mut self, from: usize, out: &mut Outbox, watch: &mut dyn FnMut(&Sent<'_>)) {

@@ -4,7 +4,7 @@
 
 use std::f64::consts::PI;
 
-use garmentflow_motion::Joints;
+use garmentflow_motion::{stop_at_floor, Joints};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 
 use crate::cell::{SimCell, SimError};
@@ -113,7 +113,8 @@ pub fn line_move(cell: &mut SimCell, id: u64, tool: &Isometry3<f64>, speed: f64)
 
 /// The paper's grasp along a perceived pose, as the executive moves it: a joint move to the
 /// pre-grasp, a straight insertion at 5 cm/s to `grasp` and `depth` metres on along its approach
-/// (stopping at the table top), closing, and a straight lift of `lift` metres at 15 cm/s turning
+/// (`grasp` put on the table top if perception put it under; the insertion stopping on the
+/// table), closing, and a straight lift of `lift` metres at 15 cm/s turning
 /// the tool to point down with its heading kept. Errors are unreachable poses.
 pub fn grasp_along(
     cell: &mut SimCell,
@@ -122,8 +123,9 @@ pub fn grasp_along(
     depth: f64,
     lift: f64,
 ) -> Result<(), SimError> {
-    let mut grasp = grasp * Translation3::new(0.0, 0.0, depth);
-    grasp.translation.vector.z = grasp.translation.vector.z.max(cell.layout.table.z);
+    let mut on = *grasp;
+    on.translation.vector.z = on.translation.vector.z.max(cell.layout.table.z);
+    let grasp = stop_at_floor(&on, &(on * Translation3::new(0.0, 0.0, depth)), cell.layout.table.z);
     joint_move(cell, 1, pre_grasp, 0.8)?;
     line_move(cell, 2, &grasp, 0.05)?;
     cell.command_gripper(1, 0.0, 40.0)?;

@@ -36,7 +36,7 @@ pub struct CellPlan {
 /// What a run came to.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct CellRun {
-    /// The tree's last phase (`succeeded`, `failed`, or `running` when the time ran out).
+    /// The tree's last phase (`succeeded`, `failed`, or `halted`: the time ran out first).
     pub phase: String,
     /// The most attempts the tree made at grasping.
     pub attempt: i64,
@@ -48,7 +48,7 @@ pub struct CellRun {
     pub grasped: bool,
     /// The physics' last word: a garment rests on the peg.
     pub hung: bool,
-    /// Simulated time the tree ended at, seconds.
+    /// Simulated time the tree succeeded or failed at, seconds (None: the time ran out first).
     pub ended_at: Option<f64>,
     /// Simulated time the run stopped at, seconds.
     pub sim_time: f64,
@@ -60,6 +60,11 @@ fn is_sim(n: &NodeSpec) -> bool {
 
 /// Runs the plan; `watch` sees every message. Errors name the file and node.
 pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Result<CellRun> {
+    for (what, v) in [("seconds", plan.seconds), ("settle", plan.settle)] {
+        if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
+            eyre::bail!("--{what} must be between 0 and 1e6 simulated seconds, not {v}");
+        }
+    }
     let mut flow = Dataflow::from_yaml_file(&plan.dataflow)?;
     let file = plan.dataflow.display().to_string();
     for id in &plan.without {
@@ -68,6 +73,9 @@ pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Resu
         }
     }
     let sim = flow.nodes.iter_mut().find(|n| is_sim(n)).ok_or_else(|| eyre::eyre!("{file}: no `node sim` node"))?;
+    if plan.without.contains(&sim.id) {
+        eyre::bail!("{file}: `{}` is the simulated cell; it cannot be left out", sim.id);
+    }
     let overrides = [
         ("GARMENTFLOW_SCENARIO", plan.scenario.clone()),
         ("GARMENTFLOW_SEED", plan.seed.map(|s| s.to_string())),
@@ -75,6 +83,11 @@ pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Resu
     ];
     for (key, value) in overrides {
         if let Some(v) = value {
+            // Flags in the node's args win over its env, so an override there would be lost.
+            let flag = format!("--{}", key.trim_start_matches("GARMENTFLOW_").to_lowercase());
+            if sim.args.iter().any(|a| *a == flag || a.starts_with(&format!("{flag}="))) {
+                eyre::bail!("{file}: node `{}` sets {flag} in its args; change it there", sim.id);
+            }
             sim.env.insert(key.into(), v);
         }
     }
@@ -105,7 +118,7 @@ pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Resu
                         run.last_failure = line;
                     }
                 }
-                if run.ended_at.is_none() && matches!(run.phase.as_str(), "succeeded" | "failed" | "halted") {
+                if run.ended_at.is_none() && matches!(run.phase.as_str(), "succeeded" | "failed") {
                     run.ended_at = Some(s.time.as_secs_f64());
                 }
             }
@@ -126,9 +139,9 @@ pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Resu
         if cell.now() >= end {
             break;
         }
-        cell.step(&mut observe);
+        cell.step(&mut observe)?;
     }
-    cell.stop(&mut observe);
+    cell.stop(&mut observe)?;
     let mut run = run.into_inner();
     run.sim_time = cell.now().as_secs_f64();
     Ok(run)

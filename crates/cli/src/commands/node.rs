@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::{Args, CommandFactory, Parser};
+use clap::{Args, CommandFactory, FromArgMatches, Parser};
 use garmentflow_nodes::lockstep::NodeSpec;
 use garmentflow_nodes::{build_stage, run_node, NodeSettings, Stage};
 
@@ -105,7 +105,12 @@ pub fn stage_for(spec: &NodeSpec, dir: &Path) -> eyre::Result<Box<dyn Stage>> {
             argv.push(format!("{flag}={value}"));
         }
     }
-    let parsed = NodeCommand::try_parse_from(&argv).map_err(|e| eyre::eyre!("{}", e.to_string().trim()))?;
+    // Only the node's own env counts: this process's environment must not change the run.
+    let matches = command
+        .mut_args(|a| a.env(None::<&str>))
+        .try_get_matches_from(&argv)
+        .map_err(|e| eyre::eyre!("{}", e.to_string().trim()))?;
+    let parsed = NodeCommand::from_arg_matches(&matches).map_err(|e| eyre::eyre!("{}", e.to_string().trim()))?;
     let settings = NodeSettings { log_frames: false, ..settings(&parsed.args) };
     build_stage(name, &settings.relative_to(dir))
 }
