@@ -76,6 +76,16 @@ pub struct NodeSpec {
     pub outputs: Vec<String>,
 }
 
+impl NodeSpec {
+    /// `<name>` when the node's args are `node <name> …`, as garmentflow's nodes are started.
+    pub fn node_name(&self) -> Option<&str> {
+        match self.args.as_slice() {
+            [node, name, ..] if node == "node" => Some(name),
+            _ => None,
+        }
+    }
+}
+
 /// A dataflow file (dora 1.x schema), as much of it as lockstep needs.
 #[derive(Debug, Clone)]
 pub struct Dataflow {
@@ -341,5 +351,84 @@ impl Lockstep {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::cell::RefCell;
+    use std::rc::Rc;
+
+    use super::*;
+
+    /// Logs every input with the clock it came at, and answers `ping` with `pong`.
+    struct Probe {
+        log: Rc<RefCell<Vec<String>>>,
+        echo: bool,
+    }
+
+    impl Stage for Probe {
+        fn on_input(&mut self, id: &str, m: &MetadataParameters, _: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
+            let at = clock_of(m).map(|t| format!(" at {} ms", t.as_millis())).unwrap_or_default();
+            self.log.borrow_mut().push(format!("{id}{at}"));
+            if id == "tick" || self.echo {
+                out.send("out", MetadataParameters::new(), Payload::U8(vec![1]));
+            }
+            Ok(())
+        }
+    }
+
+    fn flow(name: &str, yaml: &str) -> Dataflow {
+        let path = std::env::temp_dir().join(format!("gf-lockstep-{}-{name}.yml", std::process::id()));
+        std::fs::write(&path, yaml).unwrap();
+        let flow = Dataflow::from_yaml_file(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        flow
+    }
+
+    #[test]
+    fn ticks_fire_in_file_order_and_their_messages_arrive_before_the_clock_moves() {
+        let f = flow(
+            "order",
+            "nodes:\n  - id: a\n    path: x\n    inputs:\n      tick: dora/timer/millis/20\n    outputs: [out]\n  \
+             - id: b\n    path: x\n    inputs:\n      tick: dora/timer/millis/50\n      from_a: a/out\n    outputs: [out]\n",
+        );
+        let log = Rc::new(RefCell::new(Vec::new()));
+        let mut l =
+            Lockstep::new(&f, |_| Ok(Some(Box::new(Probe { log: log.clone(), echo: false }) as Box<dyn Stage>)))
+                .unwrap();
+        let mut sent = 0;
+        while l.now() < Duration::from_millis(100) {
+            l.step(&mut |_| sent += 1).unwrap();
+        }
+        let expect = [
+            "tick at 20 ms",
+            "from_a",
+            "tick at 40 ms",
+            "from_a",
+            "tick at 50 ms",
+            "tick at 60 ms",
+            "from_a",
+            "tick at 80 ms",
+            "from_a",
+            "tick at 100 ms",
+            "tick at 100 ms",
+            "from_a",
+        ];
+        assert_eq!(*log.borrow(), expect);
+        assert_eq!(sent, 7, "a's five outputs and b's two, each seen once");
+    }
+
+    #[test]
+    fn a_message_loop_is_an_error_naming_where_it_runs_round() {
+        let f = flow(
+            "loop",
+            "nodes:\n  - id: a\n    path: x\n    inputs:\n      tick: dora/timer/millis/10\n      again: a/out\n    outputs: [out]\n",
+        );
+        let log = Rc::new(RefCell::new(Vec::new()));
+        let mut l = Lockstep::new(&f, |_| Ok(Some(Box::new(Probe { log: log.clone(), echo: true }) as Box<dyn Stage>)))
+            .unwrap();
+        let err = l.step(&mut |_| {}).unwrap_err().to_string();
+        assert!(err.contains("never settle") && err.contains("`a` input `again`"), "{err}");
     }
 }

@@ -2,16 +2,15 @@
 //! `dataflow.sim.yml`, built as dora would build them, in one thread on the simulated clock, so
 //! that a run is the same every time. `garmentflow sim run` and `garmentflow eval hanging` use it.
 
-use std::cell::RefCell;
 use std::path::PathBuf;
 use std::time::Duration;
 
 use dora_node_api::Parameter;
-use garmentflow_nodes::lockstep::{Dataflow, Lockstep, NodeSpec, Sent};
+use garmentflow_nodes::lockstep::{Dataflow, Lockstep, Sent};
 use garmentflow_nodes::message::string;
 use garmentflow_nodes::Stage;
 
-use super::node::stage_for;
+use super::node::{flag_of_env, gives_flag, stage_for};
 
 /// How to run the simulated cell.
 #[derive(Debug, Clone)]
@@ -54,12 +53,50 @@ pub struct CellRun {
     pub sim_time: f64,
 }
 
-fn is_sim(n: &NodeSpec) -> bool {
-    n.args.get(1).is_some_and(|a| a == "sim") && n.args.first().is_some_and(|a| a == "node")
+impl CellRun {
+    /// One line about the run.
+    pub fn summary(&self) -> String {
+        let verdict = match (self.hung, self.grasped) {
+            (true, _) => "hangs on the peg",
+            (false, true) => "grasped, not on the peg at the end",
+            (false, false) => "never grasped",
+        };
+        let failure =
+            if self.last_failure.is_empty() { String::new() } else { format!("; last failure {}", self.last_failure) };
+        format!("{verdict} (tree {} after attempt {} at {:.1} s{failure})", self.phase, self.attempt, self.sim_time)
+    }
+
+    /// Takes in what the executive and the sim say.
+    fn observe(&mut self, s: &Sent<'_>) {
+        match (s.node, s.output) {
+            ("executive", "status") => {
+                self.phase = string(s.metadata, "phase").unwrap_or_default();
+                if let Some(Parameter::Integer(a)) = s.metadata.get("attempt") {
+                    self.attempt = self.attempt.max(*a);
+                }
+                let (node, reason) = (string(s.metadata, "failed_node"), string(s.metadata, "last_failure"));
+                if let (Some(node), Some(reason)) = (node, reason.filter(|r| !r.is_empty())) {
+                    let line = format!("{node}: {reason}");
+                    if self.failures.last() != Some(&line) {
+                        self.failures.push(line.clone());
+                    }
+                    self.last_failure = line;
+                }
+                if self.ended_at.is_none() && matches!(self.phase.as_str(), "succeeded" | "failed") {
+                    self.ended_at = Some(s.time.as_secs_f64());
+                }
+            }
+            (_, "outcome") => {
+                self.grasped |= matches!(s.metadata.get("grasped"), Some(Parameter::Bool(true)));
+                self.hung = matches!(s.metadata.get("hung"), Some(Parameter::Bool(true)));
+            }
+            _ => {}
+        }
+    }
 }
 
-/// Runs the plan; `watch` sees every message. Errors name the file and node.
-pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Result<CellRun> {
+/// Runs the plan. Errors name the file and node.
+pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
     for (what, v) in [("seconds", plan.seconds), ("settle", plan.settle)] {
         if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
             eyre::bail!("--{what} must be between 0 and 1e6 simulated seconds, not {v}");
@@ -72,7 +109,11 @@ pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Resu
             eyre::bail!("{file}: no node `{id}` to leave out");
         }
     }
-    let sim = flow.nodes.iter_mut().find(|n| is_sim(n)).ok_or_else(|| eyre::eyre!("{file}: no `node sim` node"))?;
+    let sim = flow
+        .nodes
+        .iter_mut()
+        .find(|n| n.node_name() == Some("sim"))
+        .ok_or_else(|| eyre::eyre!("{file}: no `node sim` node"))?;
     if plan.without.contains(&sim.id) {
         eyre::bail!("{file}: `{}` is the simulated cell; it cannot be left out", sim.id);
     }
@@ -84,8 +125,7 @@ pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Resu
     for (key, value) in overrides {
         if let Some(v) = value {
             // Flags in the node's args win over its env, so an override there would be lost.
-            let flag = format!("--{}", key.trim_start_matches("GARMENTFLOW_").to_lowercase());
-            if sim.args.iter().any(|a| *a == flag || a.starts_with(&format!("{flag}="))) {
+            if let Some(flag) = flag_of_env(key).filter(|f| gives_flag(sim, f)) {
                 eyre::bail!("{file}: node `{}` sets {flag} in its args; change it there", sim.id);
             }
             sim.env.insert(key.into(), v);
@@ -98,51 +138,19 @@ pub fn run_cell(plan: &CellPlan, watch: &mut dyn FnMut(&Sent<'_>)) -> eyre::Resu
         }
         stage_for(n, &dir).map(Some)
     })?;
-    let run = RefCell::new(CellRun { phase: "waiting".into(), ..CellRun::default() });
-    let limit = Duration::from_secs_f64(plan.seconds.max(0.0));
-    let mut observe = |s: &Sent<'_>| {
-        let mut run = run.borrow_mut();
-        match (s.node, s.output) {
-            ("executive", "status") => {
-                run.phase = string(s.metadata, "phase").unwrap_or_default();
-                if let Some(Parameter::Integer(a)) = s.metadata.get("attempt") {
-                    run.attempt = run.attempt.max(*a);
-                }
-                let (node, reason) = (string(s.metadata, "failed_node"), string(s.metadata, "last_failure"));
-                if let (Some(node), Some(reason)) = (node, reason) {
-                    let line = format!("{node}: {reason}");
-                    if !reason.is_empty() && run.failures.last() != Some(&line) {
-                        run.failures.push(line.clone());
-                    }
-                    if !reason.is_empty() {
-                        run.last_failure = line;
-                    }
-                }
-                if run.ended_at.is_none() && matches!(run.phase.as_str(), "succeeded" | "failed") {
-                    run.ended_at = Some(s.time.as_secs_f64());
-                }
-            }
-            (_, "outcome") => {
-                run.grasped |= matches!(s.metadata.get("grasped"), Some(Parameter::Bool(true)));
-                run.hung = matches!(s.metadata.get("hung"), Some(Parameter::Bool(true)));
-            }
-            _ => {}
-        }
-        watch(s);
-    };
+    let mut run = CellRun { phase: "waiting".into(), ..CellRun::default() };
+    let limit = Duration::from_secs_f64(plan.seconds);
     loop {
-        let ended_at = run.borrow().ended_at;
-        let end = match ended_at {
+        let end = match run.ended_at {
             Some(t) => limit.min(Duration::from_secs_f64(t + plan.settle)),
             None => limit,
         };
         if cell.now() >= end {
             break;
         }
-        cell.step(&mut observe)?;
+        cell.step(&mut |s| run.observe(s))?;
     }
-    cell.stop(&mut observe)?;
-    let mut run = run.into_inner();
+    cell.stop(&mut |s| run.observe(s))?;
     run.sim_time = cell.now().as_secs_f64();
     Ok(run)
 }

@@ -6,8 +6,6 @@
 //! Scenes run in parallel, one per worker thread, each with its own MuJoCo model and data.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use garmentflow_config::{RegionProfile, SegmenterConfig};
 use garmentflow_perception::{GraspEstimate, Strategy};
@@ -18,6 +16,8 @@ use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::{script, CellLayout};
 use garmentflow_types::{DepthImage, InputError};
 use nalgebra::{Isometry3, Translation3};
+
+use super::workers::in_parallel;
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -135,34 +135,23 @@ pub fn evaluate(e: &GraspingEval) -> Result<Vec<Trial>, InputError> {
     }
     let scenes: Vec<(String, u64)> =
         e.scenarios.iter().flat_map(|s| e.seeds.iter().map(move |&seed| (s.clone(), seed))).collect();
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<Vec<Trial>, String>)>> = Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..e.jobs.max(1).min(scenes.len().max(1)) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some((scenario, seed)) = scenes.get(k) else { break };
-                let r = scene_trials(&layout, &profile, scenario, *seed, &e.strategies, e.insert_depth, e.lift);
-                eprintln!(
-                    "scene {scenario} seed {seed}: {}",
-                    match &r {
-                        Ok(t) => t
-                            .iter()
-                            .map(|t| format!("{} {}", t.strategy, if t.success { "ok" } else { "failed" }))
-                            .collect::<Vec<_>>()
-                            .join(", "),
-                        Err(m) => m.clone(),
-                    }
-                );
-                results.lock().expect("a worker panicked").push((k, r));
-            });
-        }
+    let results = in_parallel(&scenes, e.jobs, |(scenario, seed)| {
+        let r = scene_trials(&layout, &profile, scenario, *seed, &e.strategies, e.insert_depth, e.lift);
+        eprintln!(
+            "scene {scenario} seed {seed}: {}",
+            match &r {
+                Ok(t) => t
+                    .iter()
+                    .map(|t| format!("{} {}", t.strategy, if t.success { "ok" } else { "failed" }))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                Err(m) => m.clone(),
+            }
+        );
+        r
     });
-    let mut results = results.into_inner().expect("a worker panicked");
-    results.sort_by_key(|(k, _)| *k);
     let mut trials = Vec::new();
-    for (k, r) in results {
-        let (scenario, seed) = &scenes[k];
+    for ((scenario, seed), r) in scenes.iter().zip(results) {
         trials.extend(r.map_err(|m| InputError::new(&e.layout, format!("scene {scenario} seed {seed}: {m}")))?);
     }
     Ok(trials)

@@ -4,13 +4,11 @@
 //! (`cr`: the `cr1` scenario) — and succeeds when, after the tree has finished and the physics
 //! has settled, the garment rests on the peg. Trials run in parallel, one per worker thread.
 
-use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
-
 use garmentflow_sim::garment::by_name;
+use std::path::PathBuf;
 
 use super::cellrun::{run_cell, CellPlan, CellRun};
+use super::workers::in_parallel;
 
 /// What to evaluate.
 #[derive(Debug, Clone)]
@@ -67,56 +65,34 @@ pub fn evaluate(e: &HangingEval) -> Result<Vec<HangTrial>, String> {
         .iter()
         .flat_map(|g| e.configs.iter().flat_map(move |c| e.seeds.iter().map(move |&s| (g.clone(), c.clone(), s))))
         .collect();
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<CellRun, String>)>> = Mutex::new(Vec::new());
-    std::thread::scope(|scope| {
-        for _ in 0..e.jobs.max(1).min(trials.len().max(1)) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some((garment, config, seed)) = trials.get(k) else { break };
-                let plan = CellPlan {
-                    dataflow: e.dataflow.clone(),
-                    scenario: Some(scenario_of(config).expect("checked").to_string()),
-                    seed: Some(*seed),
-                    garment: Some(garment.clone()),
-                    without: vec!["viz".into()],
-                    seconds: e.seconds,
-                    settle: e.settle,
-                };
-                let r = run_cell(&plan, &mut |_| {}).map_err(|err| format!("{err:#}"));
-                eprintln!(
-                    "trial {garment} {config} seed {seed}: {}",
-                    match &r {
-                        Ok(run) => summary(run),
-                        Err(m) => m.clone(),
-                    }
-                );
-                results.lock().expect("a worker panicked").push((k, r));
-            });
-        }
+    let results = in_parallel(&trials, e.jobs, |(garment, config, seed)| {
+        let plan = CellPlan {
+            dataflow: e.dataflow.clone(),
+            scenario: Some(scenario_of(config).expect("checked").to_string()),
+            seed: Some(*seed),
+            garment: Some(garment.clone()),
+            without: vec!["viz".into()],
+            seconds: e.seconds,
+            settle: e.settle,
+        };
+        let r = run_cell(&plan).map_err(|err| format!("{err:#}"));
+        eprintln!(
+            "trial {garment} {config} seed {seed}: {}",
+            match &r {
+                Ok(run) => run.summary(),
+                Err(m) => m.clone(),
+            }
+        );
+        r
     });
-    let mut results = results.into_inner().expect("a worker panicked");
-    results.sort_by_key(|(k, _)| *k);
-    results
+    trials
         .into_iter()
-        .map(|(k, r)| {
-            let (garment, config, seed) = trials[k].clone();
+        .zip(results)
+        .map(|((garment, config, seed), r)| {
             let run = r.map_err(|m| format!("{garment} {config} seed {seed}: {m}"))?;
             Ok(HangTrial { garment, config, seed, hung: run.hung, run })
         })
         .collect()
-}
-
-/// One line about a run.
-pub fn summary(run: &CellRun) -> String {
-    let verdict = match (run.hung, run.grasped) {
-        (true, _) => "hangs on the peg",
-        (false, true) => "grasped, not on the peg at the end",
-        (false, false) => "never grasped",
-    };
-    let failure =
-        if run.last_failure.is_empty() { String::new() } else { format!("; last failure {}", run.last_failure) };
-    format!("{verdict} (tree {} after attempt {} at {:.1} s{failure})", run.phase, run.attempt, run.sim_time)
 }
 
 /// Successes per configuration and garment as a markdown table, in the layout of Table III.

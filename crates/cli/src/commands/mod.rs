@@ -12,3 +12,4 @@ pub mod peer;
 pub mod recording;
 pub mod sim;
 pub mod tree;
+pub mod workers;

@@ -92,27 +92,41 @@ struct NodeCommand {
 /// is not this binary's.
 pub fn stage_for(spec: &NodeSpec, dir: &Path) -> eyre::Result<Box<dyn Stage>> {
     let is_ours = Path::new(&spec.path).file_name().is_some_and(|f| f == "garmentflow");
-    let (true, Some("node"), Some(name)) = (is_ours, spec.args.first().map(String::as_str), spec.args.get(1)) else {
+    let (true, Some(name)) = (is_ours, spec.node_name()) else {
         eyre::bail!("runs `{} {}`, not `garmentflow node <name>`", spec.path, spec.args.join(" "));
     };
     let mut argv: Vec<String> = std::iter::once("node".to_string()).chain(spec.args[1..].iter().cloned()).collect();
-    let command = NodeCommand::command();
-    for arg in command.get_arguments() {
-        let (Some(var), Some(long)) = (arg.get_env(), arg.get_long()) else { continue };
-        let flag = format!("--{long}");
-        let given = spec.args.iter().any(|a| *a == flag || a.starts_with(&format!("{flag}=")));
-        if let (false, Some(value)) = (given, var.to_str().and_then(|v| spec.env.get(v))) {
+    for (var, flag) in env_flags() {
+        if let (false, Some(value)) = (gives_flag(spec, &flag), spec.env.get(&var)) {
             argv.push(format!("{flag}={value}"));
         }
     }
     // Only the node's own env counts: this process's environment must not change the run.
-    let matches = command
+    let matches = NodeCommand::command()
         .mut_args(|a| a.env(None::<&str>))
         .try_get_matches_from(&argv)
         .map_err(|e| eyre::eyre!("{}", e.to_string().trim()))?;
     let parsed = NodeCommand::from_arg_matches(&matches).map_err(|e| eyre::eyre!("{}", e.to_string().trim()))?;
     let settings = NodeSettings { log_frames: false, ..settings(&parsed.args) };
     build_stage(name, &settings.relative_to(dir))
+}
+
+/// Each environment variable `garmentflow node` reads, with the flag it stands for.
+fn env_flags() -> Vec<(String, String)> {
+    NodeCommand::command()
+        .get_arguments()
+        .filter_map(|a| Some((a.get_env()?.to_str()?.to_string(), format!("--{}", a.get_long()?))))
+        .collect()
+}
+
+/// Whether the node's args give `flag` (which then wins over its env, as under dora).
+pub fn gives_flag(spec: &NodeSpec, flag: &str) -> bool {
+    spec.args.iter().any(|a| a == flag || a.strip_prefix(flag).is_some_and(|rest| rest.starts_with('=')))
+}
+
+/// The flag environment variable `var` stands for in `garmentflow node`, if any.
+pub fn flag_of_env(var: &str) -> Option<String> {
+    env_flags().into_iter().find(|(v, _)| v == var).map(|(_, flag)| flag)
 }
 
 fn settings(args: &NodeArgs) -> NodeSettings {

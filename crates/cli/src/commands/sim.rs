@@ -15,7 +15,6 @@ use garmentflow_types::png_io::{write_gray16, write_rgb8};
 use garmentflow_types::InputError;
 
 use super::cellrun::{run_cell, CellPlan};
-use super::hanging::summary;
 
 /// Arguments of `garmentflow sim`.
 #[derive(Args)]
@@ -158,8 +157,8 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             seconds: *seconds,
             settle: *settle,
         };
-        let run = run_cell(&plan, &mut |_| {}).map_err(|e| Failure::Run(format!("{e:#}")))?;
-        println!("{}", summary(&run));
+        let run = run_cell(&plan).map_err(|e| Failure::Run(format!("{e:#}")))?;
+        println!("{}", run.summary());
         return Ok(());
     }
     let layout = CellLayout::from_yaml_file(&args.layout)?;
