@@ -154,6 +154,32 @@ fn an_mcap_recording_is_labelled_like_its_folder() {
 }
 
 #[test]
+fn tagged_points_travel_into_the_manifest() {
+    let dir = scratch("points");
+    let rec = dir.join("rec");
+    recordings(&rec, &["TS"], 3);
+    std::fs::create_dir_all(rec.join("TS/point")).unwrap();
+    for k in 0..3 {
+        let json = format!(r#"{{"u": {}.5, "v": 7.25, "visible": {}}}"#, 9 + k, k != 1);
+        std::fs::write(rec.join(format!("TS/point/{k:04}.json")), json).unwrap();
+    }
+    let out = dir.join("data");
+    let r = label(&[rec.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    for s in manifest(&out)["samples"].as_array().unwrap() {
+        let k: u64 = s["frame"].as_str().unwrap().parse().unwrap();
+        assert_eq!(s["point"], serde_json::json!({"u": 9.5 + k as f64, "v": 7.25, "visible": k != 1}), "{}", s["id"]);
+    }
+    // A broken label names its file and where it is wrong.
+    std::fs::write(rec.join("TS/point/0002.json"), r#"{"u": 1, "visible": true}"#).unwrap();
+    let r = label(&[rec.to_str().unwrap(), "-o", dir.join("o2").to_str().unwrap()]);
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1));
+    assert!(e.contains("point/0002.json:1:") && e.contains("missing field `v`"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
 fn bad_recordings_name_the_file_and_the_problem() {
     let dir = scratch("bad");
     recordings(&dir.join("rec"), &["S1"], 2);

@@ -1,6 +1,7 @@
 //! Recorded frames on disk: a garment folder holds `rgb/<frame>.png` and `depth/<frame>.png`
-//! (what `garmentflow sim record` and the replay camera use); a recordings folder holds garment
-//! folders.
+//! (what `garmentflow sim record` and the replay camera use), and optionally
+//! `point/<frame>.json`, the tagged region centre `{"u", "v", "visible"}` (the simulated cell
+//! writes it); a recordings folder holds garment folders.
 
 use std::path::{Path, PathBuf};
 
@@ -17,6 +18,8 @@ pub struct FrameSource {
     pub rgb: PathBuf,
     /// The depth image.
     pub depth: PathBuf,
+    /// The tagged point's label, where the recording has one.
+    pub point: Option<PathBuf>,
 }
 
 fn pngs(dir: &Path) -> Result<Vec<PathBuf>, InputError> {
@@ -42,7 +45,9 @@ fn garment_frames(dir: &Path) -> Result<Vec<FrameSource>, InputError> {
                 format!("no RGB frame {} beside it: labels come from the RGB", rgb.display()),
             ));
         }
-        out.push(FrameSource { garment: garment.clone(), frame: stem, rgb, depth });
+        let point = dir.join("point").join(format!("{stem}.json"));
+        let point = point.is_file().then_some(point);
+        out.push(FrameSource { garment: garment.clone(), frame: stem, rgb, depth, point });
     }
     if out.is_empty() {
         return Err(InputError::new(&depth_dir, "no depth frames (*.png)"));

@@ -31,6 +31,33 @@ pub struct Frame {
     pub rgb: Vec<u8>,
     /// Raw depth, what the network sees.
     pub depth: Vec<u16>,
+    /// The tagged region centre, where the recording has it.
+    pub point: Option<TaggedPoint>,
+}
+
+/// Where the tagged region centre is in a frame: the point-prediction model's label.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaggedPoint {
+    /// Column, pixels.
+    pub u: f64,
+    /// Row, pixels.
+    pub v: f64,
+    /// Seen by the camera (false: hidden or out of view; the model should then find nothing).
+    pub visible: bool,
+}
+
+impl TaggedPoint {
+    /// Reads a `point/<frame>.json` label.
+    pub fn read(path: &Path) -> Result<Self, InputError> {
+        let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+        let p: Self = serde_json::from_str(&text)
+            .map_err(|e| InputError::at(path, e.line(), e.column(), format!("not a point label: {e}")))?;
+        if !(p.u.is_finite() && p.v.is_finite()) {
+            return Err(InputError::new(path, "the point's coordinates are not finite"));
+        }
+        Ok(p)
+    }
 }
 
 impl Frame {
@@ -56,6 +83,7 @@ impl Frame {
             height: depth.height,
             rgb,
             depth: depth.data.into_owned(),
+            point: src.point.as_deref().map(TaggedPoint::read).transpose()?,
         })
     }
 }
@@ -108,6 +136,9 @@ pub struct ManifestEntry {
     pub region_pixels: usize,
     /// The recording it came from.
     pub source: String,
+    /// The tagged region centre, where the recording labels it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point: Option<TaggedPoint>,
 }
 
 /// `manifest.json`: how the dataset was made and its samples, in shuffled order.
@@ -202,6 +233,7 @@ pub fn label(
             mask: mask_file,
             region_pixels: pixels,
             source: f.source,
+            point: f.point,
         });
     }
     if let Some(missing) = options.unseen.iter().find(|g| !garments.contains(*g)) {

@@ -6,7 +6,8 @@
 //! - [`label`] thresholds each frame's RGB (OpenCV's 8-bit HSV), optionally opens the mask to drop
 //!   speckle, shuffles the frames (breaking the recording's temporal order), splits them by
 //!   garment — garments named as unseen go to `test`, the others to `train` / `val` — and writes
-//!   `depth/`, `mask/` and `manifest.json`.
+//!   `depth/`, `mask/` and `manifest.json`; a frame's tagged region centre (`point/<frame>.json`,
+//!   from the simulated cell) goes into its manifest entry, the Predicted-Point models' label.
 //! - [`eval`] scores predicted masks against the labels per garment (the paper's Table I).
 
 pub mod eval;
@@ -15,4 +16,4 @@ pub mod label;
 pub mod morphology;
 
 pub use folders::{find_frames, FrameSource};
-pub use label::{label, read_manifest, Frame, LabelOptions, Manifest, ManifestEntry, Split};
+pub use label::{label, read_manifest, Frame, LabelOptions, Manifest, ManifestEntry, Split, TaggedPoint};

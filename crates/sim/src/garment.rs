@@ -87,6 +87,9 @@ pub struct GarmentMesh {
     pub region: Vec<bool>,
     /// Per triangle: is it part of the region band?
     pub region_triangle: Vec<bool>,
+    /// The tagged region centre: the band's middle vertex at the back of the neck (or waist),
+    /// the point the paper's Predicted-Point baselines are trained to find.
+    pub tag: usize,
 }
 
 impl GarmentMesh {
@@ -313,6 +316,7 @@ impl GarmentSpec {
         }
         let mut region = vec![false; vertices.len()];
         let mut region_triangle = vec![false; triangles.len()];
+        let mut tag = None;
         for layer in [Layer::Back, Layer::Front] {
             let l = layer as usize;
             // The band's inner edge: the opening's vertices of this layer, in order along it.
@@ -374,8 +378,12 @@ impl GarmentSpec {
                 region_triangle.push(true);
                 region_triangle.push(true);
             }
+            if layer == Layer::Back {
+                tag = Some(outer[n / 2]);
+            }
         }
-        Ok(GarmentMesh { vertices, triangles, region, region_triangle })
+        let tag = tag.ok_or_else(|| SpecError(format!("{}: the band has no back half to tag", self.name)))?;
+        Ok(GarmentMesh { vertices, triangles, region, region_triangle, tag })
     }
 }
 
@@ -482,6 +490,10 @@ mod tests {
             m.triangles.iter().flatten().for_each(|&k| used[k] = true);
             assert!(used.iter().all(|&u| u), "{}: unused vertices", g.name);
             assert!(m.region_count() >= 10, "{}: only {} region vertices", g.name, m.region_count());
+            // The tag is on the band, at the back, in the middle.
+            let t = m.vertices[m.tag];
+            assert!(m.region[m.tag] && t[2] < 0.0, "{}: the tag {t:?} is not on the band's back half", g.name);
+            assert!(t[0].abs() <= g.spacing, "{}: the tag is {:.3} m off the middle", g.name, t[0]);
         }
     }
 

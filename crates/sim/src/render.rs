@@ -41,6 +41,43 @@ pub struct Frame {
     pub depth: Vec<u16>,
     /// Row-major RGB, 3 bytes per pixel.
     pub rgb: Vec<u8>,
+    /// Where each garment's tagged region centre appears, in garment order.
+    pub tags: Vec<TagPoint>,
+}
+
+/// A garment's tag (its region centre, [`crate::garment::GarmentMesh::tag`]) as the camera sees it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TagPoint {
+    /// Column of its projection, pixels (may lie outside the image).
+    pub u: f64,
+    /// Row of its projection, pixels.
+    pub v: f64,
+    /// In the image, in front of the camera, and not hidden behind another surface.
+    pub visible: bool,
+}
+
+/// A tag hidden by a surface nearer than its own depth by more than this is not visible, metres
+/// (the region band is drawn a few millimetres proud, so a visible tag is within that of itself).
+pub const TAG_OCCLUSION: f64 = 0.01;
+
+/// Projects garment `g`'s tag through the camera; `metric` is the frame's noise-free depth.
+pub fn tag_point(cell: &SimCell, g: usize, metric: &[f64]) -> TagPoint {
+    let camera = &cell.layout.camera;
+    let e = &camera.extrinsics;
+    let to_camera = Isometry3::from_parts(Translation3::from(e.translation), e.rotation).inverse();
+    let tag = cell.garments()[g].placed.mesh.tag;
+    let p = to_camera * Point3::from(cell.vertices(g)[tag]);
+    if p.z <= 0.0 {
+        return TagPoint { u: -1.0, v: -1.0, visible: false };
+    }
+    let (u, v) = (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy);
+    let (w, h) = (camera.width as f64, camera.height as f64);
+    let inside = u >= 0.0 && v >= 0.0 && u < w && v < h;
+    let visible = inside && {
+        let seen = metric[v.round().min(h - 1.0) as usize * camera.width as usize + u.round().min(w - 1.0) as usize];
+        seen > 0.0 && seen >= p.z - TAG_OCCLUSION
+    };
+    TagPoint { u, v, visible }
 }
 
 /// Colours of the scene.
@@ -272,5 +309,6 @@ pub fn render(cell: &SimCell, rng: &mut Rng) -> Frame {
     let camera = &cell.layout.camera;
     let (metric, rgb) = rasterise(camera, &scene_triangles(cell));
     let depth = sensor_depth(camera, &cell.layout.noise, &metric, rng);
-    Frame { width: camera.width, height: camera.height, depth, rgb }
+    let tags = (0..cell.garments().len()).map(|g| tag_point(cell, g, &metric)).collect();
+    Frame { width: camera.width, height: camera.height, depth, rgb, tags }
 }

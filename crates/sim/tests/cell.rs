@@ -2,7 +2,7 @@
 //! restore exactly, the cloth keeps its shape, grasps are detected where the fingers really closed
 //! on the region, and a garment laid over or carried across the peg and released hangs on it.
 
-use garmentflow_sim::render::render;
+use garmentflow_sim::render::{render, tag_point};
 use garmentflow_sim::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::script::{self, region_vertex_near};
@@ -69,6 +69,27 @@ fn the_camera_sees_the_garment_at_its_depth_and_the_collar_in_blue() {
     let table: Vec<u16> = (0..50).map(|k| f.depth[20 * cam.width as usize + 300 + k]).collect();
     assert!(table.iter().any(|&d| d != table[0]), "noise-free depth");
     assert!(table.iter().all(|&d| (d as f64 - 750.0).abs() < 15.0), "table depth {table:?}");
+}
+
+#[test]
+fn the_tag_is_seen_on_the_collar_unless_something_hides_it() {
+    let l = layout();
+    let cell = Scenario::named("fd", 2, None).unwrap().build(&l).unwrap();
+    let f = render(&cell, &mut Rng::new(9));
+    let tag = f.tags[0];
+    assert!(tag.visible, "the folded shirt's collar tag is hidden: {tag:?}");
+    // It projects onto the blue band (within a pixel or two: the band is a few pixels wide).
+    let w = l.camera.width as usize;
+    let near_blue = (-2..=2).flat_map(|dv| (-2..=2).map(move |du| (du, dv))).any(|(du, dv)| {
+        let k = (tag.v.round() as i64 + dv) as usize * w + (tag.u.round() as i64 + du) as usize;
+        let [r, g, b] = [f.rgb[3 * k], f.rgb[3 * k + 1], f.rgb[3 * k + 2]];
+        b as i32 > r as i32 + 60 && b as i32 > g as i32 + 40
+    });
+    assert!(near_blue, "no blue pixel around the tag at ({:.1}, {:.1})", tag.u, tag.v);
+    // A surface 10 cm in front of the camera hides it; an empty view does not.
+    let n = w * l.camera.height as usize;
+    assert!(!tag_point(&cell, 0, &vec![0.1; n]).visible);
+    assert!(!tag_point(&cell, 0, &vec![0.0; n]).visible, "no surface at all: the tag is not seen either");
 }
 
 #[test]

@@ -75,6 +75,7 @@ fn mcap_frames(path: &Path) -> Result<Vec<Frame>, InputError> {
                     height,
                     rgb,
                     depth: depth.clone(),
+                    point: None,
                 });
             }
             _ => {}

@@ -79,8 +79,9 @@ enum SimCommand {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Record garments being handled: <output>/<garment>/{rgb,depth}/<frame>.png and
-    /// <output>/camera.yaml, the input of `garmentflow label`.
+    /// Record garments being handled: <output>/<garment>/{rgb,depth}/<frame>.png, the tagged
+    /// collar centre in <output>/<garment>/point/<frame>.json, and <output>/camera.yaml: the
+    /// input of `garmentflow label`.
     Record {
         /// The folder to write.
         #[arg(short, long)]
@@ -136,6 +137,13 @@ fn write_frame(dir: &Path, name: &str, frame: &Frame) -> Result<(), Failure> {
     }
     write_rgb8(&dir.join("rgb").join(format!("{name}.png")), frame.width, frame.height, &frame.rgb)?;
     write_gray16(&dir.join("depth").join(format!("{name}.png")), frame.width, frame.height, &frame.depth)?;
+    // One garment in view: its tagged region centre, the label of the point-prediction model.
+    if let [tag] = frame.tags.as_slice() {
+        let path = dir.join("point").join(format!("{name}.json"));
+        std::fs::create_dir_all(dir.join("point")).map_err(|e| InputError::new(dir.join("point"), e.to_string()))?;
+        let json = serde_json::to_string(tag).map_err(|e| InputError::new(&path, e.to_string()))?;
+        std::fs::write(&path, json).map_err(|e| InputError::new(&path, e.to_string()))?;
+    }
     Ok(())
 }
 
