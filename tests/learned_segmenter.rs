@@ -1,7 +1,8 @@
 //! The learned segmenter end to end, with the real tools: recordings → `garmentflow label` →
 //! PyTorch training (a few steps, `training/`) → ONNX export → the Rust `OnnxSegmenter` through
 //! ONNX Runtime. Rust's preprocessing must equal the training's bit for bit and its logits must
-//! match Python's onnxruntime within 1e-4.
+//! match Python's onnxruntime within 1e-4. The point model of the Predicted-Point baselines
+//! (`--task point`) takes the same path, from the recordings' tagged points to Rust's peak.
 //!
 //! Needs the training venv and the ONNX Runtime library: `./run test` sets `GARMENTFLOW_PYTHON`
 //! and `ORT_DYLIB_PATH` (see `training/README.md`).
@@ -10,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use garmentflow_segmenter::onnx::{preprocess, OnnxSegmenter};
+use garmentflow_segmenter::point::{peak, OnnxPointModel};
 use garmentflow_segmenter::Segmenter;
 use garmentflow_types::png_io::{write_gray16, write_rgb8};
 use garmentflow_types::DepthImage;
@@ -216,5 +218,102 @@ fn a_missing_or_bad_sidecar_is_named() {
     std::fs::write(dir.join("m.json"), "{\"format\": \"x\"}").unwrap();
     let err = OnnxSegmenter::open(&model, 1).map(|_| ()).unwrap_err().to_string();
     assert!(err.contains("m.json:1:") && err.contains("bad sidecar"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn tagged_points_to_a_point_model_used_from_rust() {
+    let dir = std::env::temp_dir().join(format!("gf-learned-point-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    for g in 0..2 {
+        let garment = dir.join(format!("rec/G{g}"));
+        for sub in ["rgb", "depth", "point"] {
+            std::fs::create_dir_all(garment.join(sub)).unwrap();
+        }
+        for k in 0..6 {
+            let (rgb, depth) = frame(g, k);
+            write_rgb8(&garment.join(format!("rgb/{k:04}.png")), W, H, &rgb).unwrap();
+            write_gray16(&garment.join(format!("depth/{k:04}.png")), W, H, &depth).unwrap();
+            // The tag: the band's middle, hidden in one frame of three.
+            let (top, left) = (6 + (3 * k + g) % 12, 5 + (5 * k + 2 * g) % 20);
+            let label = format!(r#"{{"u": {}, "v": {}, "visible": {}}}"#, left + 12, top + 2, k % 3 != 1);
+            std::fs::write(garment.join(format!("point/{k:04}.json")), label).unwrap();
+        }
+    }
+    let data = dir.join("data");
+    run(Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["label", dir.join("rec").to_str().unwrap(), "-o", data.to_str().unwrap(), "--val-fraction", "0.25"])
+        .current_dir(repo()));
+    let model_dir = dir.join("run");
+    let stdout = run(Command::new(python())
+        .args(["-m", "garmentflow_train.train", "--task", "point", "--data", data.to_str().unwrap()])
+        .args(["--out", model_dir.to_str().unwrap(), "--encoder", "resnet18", "--encoder-weights", "none"])
+        .args(["--encoder-depth", "3", "--decoder-channels", "32,16,8", "--size", "32x64"])
+        .args(["--epochs", "2", "--batch", "4", "--max-steps", "4", "--threads", "2"])
+        .current_dir(repo().join("training")));
+    assert!(stdout.contains("best val accuracy") && stdout.contains("ONNX Runtime vs PyTorch"), "{stdout}");
+    let model = model_dir.join("model.onnx");
+    let sidecar: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(model.with_extension("json")).unwrap()).unwrap();
+    assert_eq!(sidecar["format"], "garmentflow-point/1");
+    assert_eq!(sidecar["threshold"], 0.3);
+
+    // Python's onnxruntime heatmap for one frame; Rust's logits and peak must agree with it.
+    let depth_png = data.join("depth/G1__0004.png");
+    let script = format!(
+        "import json, numpy as np, onnxruntime as ort\nfrom PIL import Image\nfrom garmentflow_train.preprocess import network_input\n\
+         cfg = json.load(open({cfg:?}))\nd = np.asarray(Image.open({png:?}), dtype=np.uint16)\nx = network_input(d, cfg)[None]\n\
+         s = ort.InferenceSession({model:?}, providers=['CPUExecutionProvider'])\n\
+         s.run(['logits'], {{'depth': x}})[0].astype('<f4').tofile({logits:?})\n",
+        cfg = model.with_extension("json").to_str().unwrap(),
+        png = depth_png.to_str().unwrap(),
+        model = model.to_str().unwrap(),
+        logits = dir.join("heatmap.f32").to_str().unwrap(),
+    );
+    run(Command::new(python()).args(["-c", &script]).current_dir(repo().join("training")));
+    let mut points = OnnxPointModel::open(&model, 2).unwrap_or_else(|e| panic!("{e}"));
+    let depth = garmentflow_camera::read_depth_png(&depth_png).unwrap();
+    let logits = points.logits(&depth).unwrap();
+    let reference = f32s(&dir.join("heatmap.f32"));
+    let diff = logits.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(diff <= 1e-4, "Rust and Python onnxruntime heatmaps differ by {diff}");
+    let (row, col, best) = peak(&logits, 64).unwrap();
+    let python_best = reference.iter().copied().fold(f32::MIN, f32::max);
+    assert!((best - python_best).abs() <= 1e-4 && (reference[row * 64 + col] - python_best).abs() <= 1e-4);
+    // The prediction is that peak at the camera's resolution (32×64 network, 48×64 camera), or
+    // nothing below the threshold.
+    let probability = 1.0 / (1.0 + (-(best as f64)).exp());
+    match points.predict(&depth).unwrap() {
+        Some(p) => {
+            assert!(probability >= 0.3);
+            assert_eq!((p.u, p.v), (col as f64, (row as f64 + 0.5) * 1.5 - 0.5));
+            assert!((p.probability - probability).abs() < 1e-12);
+        }
+        None => assert!(probability < 0.3, "a peak of {probability} is above the threshold"),
+    }
+    // The baselines in the grasping benchmark: on a simulated folded shirt, each strategy either
+    // grasps at the model's point (the physics judges it; an unreachable point is not executed)
+    // or reports that the model found no tag.
+    let trials_json = dir.join("trials.json");
+    let table = run(Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["eval", "grasping", "--scenarios", "fd", "--scenes", "1", "--jobs", "1"])
+        .args(["--strategies", "predicted-point,predicted-point-o", "--point-model", model.to_str().unwrap()])
+        .args(["--json", trials_json.to_str().unwrap()])
+        .current_dir(repo()));
+    assert!(table.contains("| predicted-point |") && table.contains("| predicted-point-o |"), "{table}");
+    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&trials_json).unwrap()).unwrap();
+    let trials = doc["trials"].as_array().unwrap();
+    assert_eq!(trials.len(), 2, "{doc}");
+    let notes: Vec<&str> = trials.iter().map(|t| t["note"].as_str().unwrap()).collect();
+    let no_tag = "no grasp: the point model found no tag";
+    assert_eq!(notes[0] == no_tag, notes[1] == no_tag, "one prediction per scene serves both: {notes:?}");
+    assert!(notes.iter().all(|n| !n.is_empty()), "{notes:?}");
+
+    // Each loader takes only its own kind of model.
+    let err = OnnxSegmenter::open(&model, 1).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("model.json: format `garmentflow-point/1` is not garmentflow-segmenter/1"), "{err}");
+    let default = repo().join("models/collar-mobilenetv2-240x320.onnx");
+    let err = OnnxPointModel::open(&default, 1).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("is not garmentflow-point/1"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -29,6 +29,7 @@ fn recorded_garments_become_a_labelled_dataset() {
     for g in ["TS", "C1"] {
         assert_eq!(std::fs::read_dir(rec.join(g).join("rgb")).unwrap().count(), 3);
         assert_eq!(std::fs::read_dir(rec.join(g).join("depth")).unwrap().count(), 3);
+        assert_eq!(std::fs::read_dir(rec.join(g).join("point")).unwrap().count(), 3, "the tag's label per frame");
     }
     let ds = temp("ds");
     let out = garmentflow(&["label", rec.to_str().unwrap(), "-o", ds.to_str().unwrap(), "--unseen", "C1"]);
@@ -38,6 +39,10 @@ fn recorded_garments_become_a_labelled_dataset() {
     // Every frame shows the blue collar: none is left out for lack of a region.
     assert_eq!(manifest["samples"].as_array().unwrap().len(), 6, "{manifest}");
     assert_eq!(manifest["skipped"].as_u64(), Some(0));
+    for s in manifest["samples"].as_array().unwrap() {
+        let p = &s["point"];
+        assert!(p["u"].is_f64() && p["v"].is_f64() && p["visible"].is_boolean(), "{s}");
+    }
     let _ = std::fs::remove_dir_all(&rec);
     let _ = std::fs::remove_dir_all(&ds);
 }
@@ -109,11 +114,25 @@ fn grasp_strategies_are_scored_by_the_physics_on_the_same_scenes() {
     let ours: Vec<_> = trials.iter().filter(|t| t["strategy"] == "ours").collect();
     assert!(ours.iter().any(|t| t["success"] == true), "{doc}");
     let _ = std::fs::remove_file(&json);
-    // A profile the simulated collar cannot be segmented with, and an unknown strategy.
-    let out = garmentflow(&["eval", "grasping", "--profile", "config/regions/collar-learned.yaml", "--scenes", "1"]);
+    // A profile that cannot segment new scenes, and an unknown strategy.
+    let dir = temp("masks");
+    std::fs::create_dir_all(&dir).unwrap();
+    let collar = std::fs::read_to_string(repo().join("config/regions/collar.yaml")).unwrap();
+    let masks = dir.join("masks.yaml");
+    std::fs::write(&masks, collar.replace("  variant: hsv", "  variant: mask-files\n  dir: .")).unwrap();
+    let out = garmentflow(&["eval", "grasping", "--profile", masks.to_str().unwrap(), "--scenes", "1"]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("collar-learned.yaml") && err.contains("hsv"), "{err}");
+    assert!(!out.status.success() && err.contains("masks.yaml") && err.contains("`hsv` or `onnx`"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
     let out = garmentflow(&["eval", "grasping", "--strategies", "best", "--scenes", "1"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("unknown strategy `best`"), "{err}");
+    // The Predicted-Point baselines need their model, and a missing one is named.
+    let out = garmentflow(&["eval", "grasping", "--strategies", "predicted-point", "--scenes", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("needs a point model (--point-model)"), "{err}");
+    let out =
+        garmentflow(&["eval", "grasping", "--strategies", "predicted-point-o", "--point-model", "models/none.onnx"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("models/none.json"), "{err}");
 }

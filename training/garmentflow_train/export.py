@@ -26,7 +26,7 @@ def export(model: torch.nn.Module, cfg: dict, out: Path) -> tuple[float, float]:
         dynamic_shapes={"x": {0: torch.export.Dim("batch", min=1, max=64)}},
         external_data=False,
     )
-    sidecar = dict(cfg, format="garmentflow-segmenter/1", input_name="depth", output_name="logits")
+    sidecar = dict(cfg, format=cfg.get("format", "garmentflow-segmenter/1"), input_name="depth", output_name="logits")
     out.with_suffix(".json").write_text(json.dumps(sidecar, indent=2))
     with torch.no_grad():
         expected = model(example).numpy()

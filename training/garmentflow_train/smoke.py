@@ -1,5 +1,6 @@
 """A tiny generated dataset in `garmentflow label`'s format, for the smoke run: a table at 0.75 m,
-a garment lying on it and a raised collar band whose mask is the label."""
+a garment lying on it and a raised collar band whose mask is the label; the band's middle is the
+tagged point (hidden in every fourth frame)."""
 
 import json
 from pathlib import Path
@@ -30,6 +31,7 @@ def make(root: Path, count: int = 8, height: int = 48, width: int = 64, seed: in
             "split": "val" if k % 4 == 3 else "train",
             "depth": f"depth/{sid}.png", "mask": f"mask/{sid}.png",
             "region_pixels": int((mask > 0).sum()), "source": "generated",
+            "point": {"u": float(left + width // 6), "v": float(top + 2), "visible": k % 4 != 2},
         })
     manifest = {
         "format": "garmentflow-dataset/1", "hsv": [[100, 130], [80, 255], [40, 255]], "open_radius": 0,

@@ -1,8 +1,11 @@
 """Train the region segmenter: a U-Net (ResNet-50 encoder by default, as in the paper) on depth
 stacked to three channels, Dice loss, flips / rotation / grid distortion, validation IoU each
-epoch, the best checkpoint kept, runs resumable; then export to ONNX.
+epoch, the best checkpoint kept, runs resumable; then export to ONNX. `--task point` trains the
+same network to find the tagged region centre instead (the Predicted-Point baselines): a
+Gaussian heatmap with the same Dice loss, scored by how often its peak is right.
 
     python -m garmentflow_train.train --data dataset/ --out runs/collar [--encoder resnet50]
+    python -m garmentflow_train.train --task point --data dataset/ --out runs/collar-point
     python -m garmentflow_train.train --smoke --out /tmp/smoke      # a few steps on generated data
 """
 
@@ -18,13 +21,18 @@ from tqdm import tqdm
 
 from .data import SegmentationSet, data_hash, read_manifest
 from .export import export
-from . import smoke
+from . import point, smoke
 
 
 def parse_args(argv):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, help="a dataset from `garmentflow label`")
     p.add_argument("--out", type=Path, required=True, help="run folder: checkpoints, model.onnx, model.json")
+    p.add_argument("--task", choices=["segmentation", "point"], default="segmentation",
+                   help="segment the region, or find its tagged centre (a heatmap)")
+    p.add_argument("--sigma", type=float, default=4.0, help="point: the label's Gaussian, network pixels")
+    p.add_argument("--hit-radius", type=float, default=12.0,
+                   help="point: a peak this close to the tag (camera pixels) counts as found")
     p.add_argument("--encoder", default="resnet50", help="segmentation-models-pytorch encoder (resnet50, resnet18, mobilenet_v2, ...)")
     p.add_argument("--encoder-weights", default="imagenet", help="`imagenet` (needs a download) or `none`")
     p.add_argument("--encoder-depth", type=int, default=5, help="encoder stages (3 to 5; fewer makes a smaller network)")
@@ -33,7 +41,8 @@ def parse_args(argv):
     p.add_argument("--epochs", type=int, default=40)
     p.add_argument("--batch", type=int, default=8)
     p.add_argument("--lr", type=float, default=1e-4)
-    p.add_argument("--threshold", type=float, default=0.5, help="probability above which a pixel is the region")
+    p.add_argument("--threshold", type=float, default=None,
+                   help="probability above which a pixel is the region (0.5), or a peak is a point (0.3)")
     p.add_argument("--depth-scale", type=float, default=0.001, help="metres per raw depth unit")
     p.add_argument("--near", type=float, default=0.3, help="metres: nearer is clipped")
     p.add_argument("--far", type=float, default=1.2, help="metres: farther (and no data) is 0")
@@ -49,7 +58,7 @@ def iou(model, loader, threshold):
     inter = union = 0.0
     model.eval()
     with torch.no_grad():
-        for x, y in loader:
+        for x, y, *_ in loader:
             pred = torch.sigmoid(model(x)) > threshold
             truth = y > 0.5
             inter += (pred & truth).sum().item()
@@ -76,6 +85,8 @@ def main(argv=None):
     if h % 32 or w % 32:
         print(f"warning: {h}x{w} is not a multiple of 32; the U-Net pads internally", file=sys.stderr)
     read_manifest(args.data)
+    if args.threshold is None:
+        args.threshold = 0.3 if args.task == "point" else 0.5
     cfg = {
         "input": {"height": h, "width": w, "channels": 3},
         "depth": {"scale": args.depth_scale, "near": args.near, "far": args.far},
@@ -85,6 +96,18 @@ def main(argv=None):
         "decoder_channels": args.decoder_channels,
         "training_data_sha256": data_hash(args.data),
     }
+    if args.task == "point":
+        cfg.update(format="garmentflow-point/1", sigma=args.sigma, hit_radius=args.hit_radius)
+        make_set, metric = point.PointSet, "accuracy"
+        loss_fn = smp.losses.DiceLoss(mode="binary", from_logits=True)
+
+        def validate(model, loader):
+            return point.score(model, loader, args.threshold, args.hit_radius)["accuracy"]
+    else:
+        make_set, loss_fn, metric = SegmentationSet, smp.losses.DiceLoss(mode="binary", from_logits=True), "IoU"
+
+        def validate(model, loader):
+            return iou(model, loader, args.threshold)
     weights = None if args.encoder_weights == "none" else args.encoder_weights
     try:
         decoder = tuple(int(c) for c in args.decoder_channels.split(","))
@@ -92,13 +115,13 @@ def main(argv=None):
                          decoder_channels=decoder, in_channels=3, classes=1)
     except Exception as e:  # a download that cannot work here, an unknown encoder
         raise SystemExit(f"error: cannot build a U-Net with encoder {args.encoder!r} ({weights}): {e}")
-    train = SegmentationSet(args.data, "train", cfg, augment=True)
-    val = SegmentationSet(args.data, "val", cfg, augment=False)
+    train = make_set(args.data, "train", cfg, augment=True)
+    val = make_set(args.data, "val", cfg, augment=False)
     if not len(train):
-        raise SystemExit(f"error: {args.data}: no training samples")
+        what = "with a tagged point (point/<frame>.json in the recordings)" if args.task == "point" else ""
+        raise SystemExit(f"error: {args.data}: no training samples {what}".rstrip())
     train_loader = torch.utils.data.DataLoader(train, batch_size=args.batch, shuffle=True, drop_last=len(train) > args.batch)
     val_loader = torch.utils.data.DataLoader(val, batch_size=args.batch)
-    loss_fn = smp.losses.DiceLoss(mode="binary", from_logits=True)
     optimiser = torch.optim.Adam(model.parameters(), lr=args.lr)
 
     args.out.mkdir(parents=True, exist_ok=True)
@@ -118,7 +141,7 @@ def main(argv=None):
     for epoch in range(start_epoch, args.epochs):
         model.train()
         bar = tqdm(train_loader, desc=f"epoch {epoch + 1}/{args.epochs}", file=sys.stderr)
-        for x, y in bar:
+        for x, y, *_ in bar:
             loss = loss_fn(model(x), y)
             optimiser.zero_grad()
             loss.backward()
@@ -127,9 +150,9 @@ def main(argv=None):
             bar.set_postfix(loss=f"{loss.item():.4f}")
             if args.max_steps and step >= args.max_steps:
                 break
-        score = iou(model, val_loader, args.threshold) if len(val) else float("nan")
-        history.append({"epoch": epoch + 1, "step": step, "loss": loss.item(), "val_iou": score})
-        print(f"epoch {epoch + 1}: loss {loss.item():.4f}, val IoU {score:.4f}", file=sys.stderr)
+        score = validate(model, val_loader) if len(val) else float("nan")
+        history.append({"epoch": epoch + 1, "step": step, "loss": loss.item(), "val_" + metric.lower(): score})
+        print(f"epoch {epoch + 1}: loss {loss.item():.4f}, val {metric} {score:.4f}", file=sys.stderr)
         if not (score <= best):  # NaN (no validation set) keeps the latest
             best = score
             torch.save({"model": model.state_dict(), "cfg": cfg, "epoch": epoch, "val_iou": score}, args.out / "best.pt")
@@ -140,7 +163,7 @@ def main(argv=None):
     model.load_state_dict(torch.load(args.out / "best.pt", weights_only=False)["model"])
     diff, scale = export(model, cfg, args.out / "model.onnx")
     history_path.write_text(json.dumps(history, indent=2))
-    print(f"{args.out / 'model.onnx'}: best val IoU {best:.4f}; ONNX Runtime vs PyTorch max |diff| {diff:.2e} "
+    print(f"{args.out / 'model.onnx'}: best val {metric} {best:.4f}; ONNX Runtime vs PyTorch max |diff| {diff:.2e} "
           f"(logits up to {scale:.1f})")
     if diff > 1e-4 * max(1.0, scale):
         raise SystemExit(f"error: the exported model differs from PyTorch by {diff:.2e} (> 1e-4 x {max(1.0, scale):.1f})")

@@ -51,6 +51,15 @@ pub fn grasp_axes_camera(point_camera: &Point3, pca: &Pca) -> [Point3; 3] {
     [y.cross(&z), y, z]
 }
 
+/// A grasp at `point_camera` (camera frame) with a fixed orientation, whatever the cloth does:
+/// straight down (the gripper's Z is the base's −Z) and closing along the base's X. The
+/// Predicted-Point baseline (B1) grasps this way.
+pub fn top_down_pose(point_camera: &Point3, extrinsics: &Pose, pre_grasp_offset: f64) -> GraspPose {
+    let (approach, closing) = (Point3::new(0.0, 0.0, -1.0), Point3::new(1.0, 0.0, 0.0));
+    let r_world = Matrix3::from_columns(&[closing, approach.cross(&closing), approach]);
+    base_frame_pose(point_camera, r_world, extrinsics, pre_grasp_offset)
+}
+
 /// The grasp pose for the point `point_camera` (camera frame) with region PCA `pca`, mapped by the
 /// camera's `extrinsics` into the base frame; the pre-grasp lies `pre_grasp_offset` metres back
 /// along the approach.
@@ -58,6 +67,16 @@ pub fn grasp_pose(point_camera: &Point3, pca: &Pca, extrinsics: &Pose, pre_grasp
     let [x, y, z] = grasp_axes_camera(point_camera, pca);
     let r_ext = extrinsics.rotation.to_rotation_matrix();
     let r_world = r_ext.matrix() * Matrix3::from_columns(&[x, y, z]);
+    base_frame_pose(point_camera, r_world, extrinsics, pre_grasp_offset)
+}
+
+/// The grasp at `point_camera` whose gripper axes in the base frame are `r_world`'s columns.
+fn base_frame_pose(
+    point_camera: &Point3,
+    r_world: Matrix3<f64>,
+    extrinsics: &Pose,
+    pre_grasp_offset: f64,
+) -> GraspPose {
     let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_world));
     let position = extrinsics.transform_point(point_camera);
     let approach: Point3 = r_world.column(2).into();

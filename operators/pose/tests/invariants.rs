@@ -1,7 +1,7 @@
 //! Pose invariants as property tests: orthonormal, right-handed, approach away from the camera,
 //! and consistent with the quaternion, for random regions and camera placements.
 
-use garmentflow_pose::{grasp_axes_camera, grasp_pose};
+use garmentflow_pose::{grasp_axes_camera, grasp_pose, top_down_pose};
 use garmentflow_types::{Pca, Point3, Pose};
 use nalgebra::{UnitQuaternion, Vector3};
 use proptest::prelude::*;
@@ -66,4 +66,21 @@ fn a_flat_patch_seen_from_above_is_approached_straight_down() {
     assert!((g.approach - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9, "{:?}", g.approach);
     assert!((g.grasp.translation - Vector3::new(0.52, 0.01, 0.05)).norm() < 1e-12);
     assert!((g.pre_grasp.translation - Vector3::new(0.52, 0.01, 0.10)).norm() < 1e-12);
+}
+
+#[test]
+fn the_fixed_top_down_grasp_ignores_the_cloth_and_the_camera_tilt() {
+    // A tilted camera: the fixed grasp still goes straight down, closing along the base's X.
+    let ext = Pose {
+        translation: Vector3::new(0.4, -0.1, 0.8),
+        rotation: UnitQuaternion::from_euler_angles(std::f64::consts::PI - 0.3, 0.1, 0.2),
+    };
+    let p = Point3::new(0.01, 0.03, 0.72);
+    let g = top_down_pose(&p, &ext, 0.05);
+    let r = g.grasp.rotation;
+    assert!((r * Vector3::z() - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-12, "approach {:?}", r * Vector3::z());
+    assert!((r * Vector3::x() - Vector3::x()).norm() < 1e-12, "closing {:?}", r * Vector3::x());
+    assert!((g.approach - r * Vector3::z()).norm() < 1e-12 && (g.closing - r * Vector3::x()).norm() < 1e-12);
+    assert!((g.grasp.translation - ext.transform_point(&p)).norm() < 1e-12);
+    assert!((g.pre_grasp.translation - (g.grasp.translation + Vector3::new(0.0, 0.0, 0.05))).norm() < 1e-12);
 }

@@ -2,11 +2,14 @@
 //!
 //! Segmenters: [`MaskFile`] (precomputed masks: labelling, recordings, tests), HSV thresholding
 //! of a painted tag, and — with the `onnx` feature — [`onnx::OnnxSegmenter`], the learned U-Net run
-//! with ONNX Runtime.
+//! with ONNX Runtime, and [`point::OnnxPointModel`], the same network trained to find the tagged
+//! region centre (the paper's Predicted-Point baselines).
 
 mod hsv;
 #[cfg(feature = "onnx")]
 pub mod onnx;
+#[cfg(feature = "onnx")]
+pub mod point;
 
 use std::path::{Path, PathBuf};
 

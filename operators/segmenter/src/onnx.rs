@@ -22,7 +22,7 @@ use crate::Segmenter;
 /// The sidecar JSON written beside the model (`model.json` for `model.onnx`).
 #[derive(Debug, Clone, Deserialize)]
 pub struct ModelConfig {
-    /// Format tag, `garmentflow-segmenter/1`.
+    /// Format tag: `garmentflow-segmenter/1`, or `garmentflow-point/1` for a point model.
     pub format: String,
     /// Network input size.
     pub input: InputSize,
@@ -118,26 +118,27 @@ fn open_session(model: &Path, threads: usize) -> Result<Session, String> {
     builder.commit_from_file(model).map_err(|e| e.to_string())
 }
 
-/// A U-Net segmenter.
-pub struct OnnxSegmenter {
+/// The sidecar format of a segmentation model.
+pub const SEGMENTER_FORMAT: &str = "garmentflow-segmenter/1";
+
+/// An exported U-Net with its sidecar: the session and the preprocessing every task shares.
+pub struct OnnxModel {
     session: Session,
     config: ModelConfig,
     path: PathBuf,
 }
 
-impl OnnxSegmenter {
-    /// Loads `model` (`.onnx`) and its sidecar (`.json` beside it), with `threads` intra-op threads.
-    pub fn open(model: &Path, threads: usize) -> Result<Self, InputError> {
+impl OnnxModel {
+    /// Loads `model` (`.onnx`) and its sidecar (`.json` beside it), which must be of `format`,
+    /// with `threads` intra-op threads.
+    pub fn open(model: &Path, threads: usize, format: &str) -> Result<Self, InputError> {
         let sidecar = model.with_extension("json");
         let text = std::fs::read_to_string(&sidecar)
             .map_err(|e| InputError::new(&sidecar, format!("cannot read the model's sidecar: {e}")))?;
         let config: ModelConfig = serde_json::from_str(&text)
             .map_err(|e| InputError::at(&sidecar, e.line(), e.column(), format!("bad sidecar: {e}")))?;
-        if config.format != "garmentflow-segmenter/1" {
-            return Err(InputError::new(
-                &sidecar,
-                format!("format `{}` is not garmentflow-segmenter/1", config.format),
-            ));
+        if config.format != format {
+            return Err(InputError::new(&sidecar, format!("format `{}` is not {format}", config.format)));
         }
         let d = config.depth;
         if config.input.height == 0
@@ -187,11 +188,33 @@ impl OnnxSegmenter {
     }
 }
 
+/// A U-Net segmenter.
+pub struct OnnxSegmenter {
+    model: OnnxModel,
+}
+
+impl OnnxSegmenter {
+    /// Loads `model` (`.onnx`) and its sidecar (`.json` beside it), with `threads` intra-op threads.
+    pub fn open(model: &Path, threads: usize) -> Result<Self, InputError> {
+        Ok(Self { model: OnnxModel::open(model, threads, SEGMENTER_FORMAT)? })
+    }
+
+    /// The sidecar's settings.
+    pub fn config(&self) -> &ModelConfig {
+        self.model.config()
+    }
+
+    /// The network's logits for `depth`, `height × width` row-major.
+    pub fn logits(&mut self, depth: &DepthImage) -> Result<Vec<f32>, InputError> {
+        self.model.logits(depth)
+    }
+}
+
 impl Segmenter for OnnxSegmenter {
     fn segment(&mut self, depth: &DepthImage) -> Result<Mask, InputError> {
         let logits = self.logits(depth)?;
-        let (h, w) = (self.config.input.height, self.config.input.width);
-        let t = self.config.threshold;
+        let (h, w) = (self.config().input.height, self.config().input.width);
+        let t = self.config().threshold;
         let cut = (t / (1.0 - t)).ln() as f32;
         let rows = nearest_indices(h, depth.height as usize);
         let cols = nearest_indices(w, depth.width as usize);

@@ -51,7 +51,8 @@ enum What {
         /// The simulated cell (config/sim.yaml).
         #[arg(long, default_value = "config/sim.yaml")]
         layout: PathBuf,
-        /// The region profile; its segmenter must be `hsv` (the simulated collar is blue).
+        /// The region profile; its segmenter `hsv` (the simulated collar is painted blue) or
+        /// `onnx` (the learned U-Net, on depth).
         #[arg(long, default_value = "config/regions/collar.yaml")]
         profile: PathBuf,
         /// Scenarios.
@@ -63,9 +64,14 @@ enum What {
         /// The first seed.
         #[arg(long, default_value_t = 1)]
         first_seed: u64,
-        /// Strategies.
+        /// Strategies: ours, only-centering, only-surface-variation, centroid, and the
+        /// Predicted-Point baselines predicted-point (B1) and predicted-point-o (B2).
         #[arg(long, value_delimiter = ',', default_value = "ours,only-centering,only-surface-variation,centroid")]
         strategies: Vec<String>,
+        /// The Predicted-Point baselines' point model (ONNX with its sidecar, from
+        /// `training/ --task point`); needed only for them.
+        #[arg(long)]
+        point_model: Option<PathBuf>,
         /// Scenes simulated at once (one thread each).
         #[arg(long, default_value_t = 2)]
         jobs: usize,
@@ -198,6 +204,7 @@ pub fn run(args: &EvalArgs) -> ExitCode {
             scenes,
             first_seed,
             strategies,
+            point_model,
             jobs,
             lift,
             executive,
@@ -220,6 +227,7 @@ pub fn run(args: &EvalArgs) -> ExitCode {
                 scenarios: scenarios.clone(),
                 seeds: (*first_seed..first_seed.saturating_add(*scenes)).collect(),
                 strategies: strategies.clone(),
+                point_model: point_model.clone(),
                 jobs: *jobs,
                 insert_depth,
                 lift: *lift,

@@ -1,15 +1,22 @@
 //! `garmentflow eval grasping`: the paper's Table II in the simulated cell. Every scene of the
 //! chosen scenarios and seeds is built once, photographed by the virtual D435i and saved; each
 //! grasp strategy then starts from the same saved state, perceives the collar in the same frame
-//! (the region profile's segmenter on the rendered RGB-D, the whole perception chain) and runs
+//! (the region profile's segmenter — `hsv` on the rendered RGB, whose collar is painted blue, or
+//! the learned `onnx` U-Net on the depth — then the whole perception chain) and runs
 //! the paper's grasp along its pose; the physics says whether the collar was lifted 0.4 m.
 //! Scenes run in parallel, one per worker thread, each with its own MuJoCo model and data.
+//!
+//! The Predicted-Point baselines (B1 `predicted-point`, B2 `predicted-point-o`) perceive
+//! differently: the point model (`--point-model`, trained with `training/ --task point`) finds the
+//! tagged collar centre in the same depth frame, with no segmentation.
 
 use std::path::PathBuf;
 
 use garmentflow_config::{RegionProfile, SegmenterConfig};
-use garmentflow_perception::{GraspEstimate, Strategy};
-use garmentflow_segmenter::hsv_mask;
+use garmentflow_perception::{GraspEstimate, PointGrasp, PointOrientation, Strategy};
+use garmentflow_segmenter::onnx::OnnxSegmenter;
+use garmentflow_segmenter::point::OnnxPointModel;
+use garmentflow_segmenter::{hsv_mask, Segmenter};
 use garmentflow_sim::render::render;
 use garmentflow_sim::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
@@ -24,14 +31,16 @@ use super::workers::in_parallel;
 pub struct GraspingEval {
     /// `config/sim.yaml`.
     pub layout: PathBuf,
-    /// The region profile (its segmenter must be `hsv`: the simulated collar is painted blue).
+    /// The region profile (its segmenter `hsv` or `onnx`).
     pub profile: PathBuf,
     /// Scenarios (`fd`, `cr1` … `cr4`).
     pub scenarios: Vec<String>,
     /// Seeds of each scenario.
     pub seeds: Vec<u64>,
-    /// Strategies, by name.
+    /// Strategies, by name: [`Strategy::NAMES`] and [`PointOrientation::NAMES`].
     pub strategies: Vec<String>,
+    /// The point model of the Predicted-Point baselines (needed only for them).
+    pub point_model: Option<PathBuf>,
     /// Worker threads.
     pub jobs: usize,
     /// How far past the perceived point the fingertips go along the approach, metres.
@@ -55,8 +64,21 @@ pub struct Trial {
     pub note: String,
 }
 
-fn strategy(name: &str, seed: u64) -> Result<Strategy, String> {
-    Strategy::from_name(name, seed).ok_or_else(|| format!("unknown strategy `{name}` ({})", Strategy::NAMES.join(", ")))
+/// A grasp method: one of the region strategies, or a Predicted-Point baseline.
+#[derive(Debug, Clone, Copy)]
+enum Method {
+    Region(Strategy),
+    Point(PointOrientation),
+}
+
+fn method(name: &str, seed: u64) -> Result<Method, String> {
+    Strategy::from_name(name, seed)
+        .map(Method::Region)
+        .or_else(|| PointOrientation::from_name(name).map(Method::Point))
+        .ok_or_else(|| {
+            let known: Vec<&str> = Strategy::NAMES.iter().chain(&PointOrientation::NAMES).copied().collect();
+            format!("unknown strategy `{name}` ({})", known.join(", "))
+        })
 }
 
 fn isometry(p: &garmentflow_types::Pose) -> Isometry3<f64> {
@@ -65,20 +87,32 @@ fn isometry(p: &garmentflow_types::Pose) -> Isometry3<f64> {
 
 /// Every strategy on one scene.
 fn scene_trials(
+    e: &GraspingEval,
     layout: &CellLayout,
     profile: &RegionProfile,
     scenario: &str,
     seed: u64,
-    strategies: &[String],
-    insert_depth: f64,
-    lift: f64,
 ) -> Result<Vec<Trial>, String> {
+    let (strategies, insert_depth, lift) = (&e.strategies, e.insert_depth, e.lift);
     let mut cell = Scenario::named(scenario, seed, None).and_then(|s| s.build(layout)).map_err(|e| e.to_string())?;
     let saved = cell.save();
     let frame = render(&cell, &mut Rng::new(seed));
     let cam = &layout.camera;
     let depth = DepthImage::borrowed(cam.width, cam.height, &frame.depth).ok_or("the frame's size is wrong")?;
-    let mask = hsv_mask(&frame.rgb, cam.width, cam.height, &profile.tag_colour).ok_or("the frame's size is wrong")?;
+    let mask = match &profile.segmenter {
+        SegmenterConfig::Onnx { model, .. } => {
+            OnnxSegmenter::open(model, 1).and_then(|mut m| m.segment(&depth)).map_err(|e| e.to_string())?
+        }
+        _ => hsv_mask(&frame.rgb, cam.width, cam.height, &profile.tag_colour).ok_or("the frame's size is wrong")?,
+    };
+    // The point model's prediction, once per scene, when a baseline needs it.
+    let predicted = match &e.point_model {
+        Some(path) if strategies.iter().any(|s| PointOrientation::from_name(s).is_some()) => {
+            let mut model = OnnxPointModel::open(path, 1).map_err(|e| e.to_string())?;
+            Some(model.predict(&depth).map_err(|e| e.to_string())?)
+        }
+        _ => None,
+    };
     let mut trials = Vec::new();
     for name in strategies {
         let trial = |success: bool, note: String| Trial {
@@ -88,15 +122,27 @@ fn scene_trials(
             success,
             note,
         };
-        let estimate = match GraspEstimate::compute(&depth, &mask, cam, strategy(name, seed)?, &profile.grasp) {
-            Ok(e) => e,
+        let pose = match method(name, seed)? {
+            Method::Region(strategy) => {
+                GraspEstimate::compute(&depth, &mask, cam, strategy, &profile.grasp).map(|e| e.pose)
+            }
+            Method::Point(orientation) => match predicted.flatten() {
+                None => {
+                    trials.push(trial(false, "no grasp: the point model found no tag".into()));
+                    continue;
+                }
+                Some(p) => PointGrasp::compute(&depth, cam, p.pixel, orientation, &profile.grasp).map(|g| g.pose),
+            },
+        };
+        let pose = match pose {
+            Ok(p) => p,
             Err(e) => {
                 trials.push(trial(false, format!("no grasp: {e}")));
                 continue;
             }
         };
         cell.restore(&saved).map_err(|e| e.to_string())?;
-        let (grasp, pre) = (isometry(&estimate.pose.grasp), isometry(&estimate.pose.pre_grasp));
+        let (grasp, pre) = (isometry(&pose.grasp), isometry(&pose.pre_grasp));
         trials.push(match script::grasp_along(&mut cell, &grasp, &pre, insert_depth, lift) {
             Err(e) => trial(false, format!("not executed: {e}")),
             Ok(()) => {
@@ -121,14 +167,25 @@ fn scene_trials(
 pub fn evaluate(e: &GraspingEval) -> Result<Vec<Trial>, InputError> {
     let layout = CellLayout::from_yaml_file(&e.layout)?;
     let profile = RegionProfile::from_file(&e.profile)?;
-    if !matches!(profile.segmenter, SegmenterConfig::Hsv) {
-        return Err(InputError::new(
-            &e.profile,
-            "the simulated collar is painted blue: use a profile whose segmenter is `hsv`",
-        ));
+    match &profile.segmenter {
+        SegmenterConfig::Hsv => {}
+        SegmenterConfig::Onnx { model, .. } => {
+            OnnxSegmenter::open(model, 1)?;
+        }
+        SegmenterConfig::MaskFiles { .. } => {
+            return Err(InputError::new(
+                &e.profile,
+                "precomputed masks cannot segment new scenes: use a profile whose segmenter is `hsv` or `onnx`",
+            ))
+        }
     }
     for name in &e.strategies {
-        strategy(name, 0).map_err(|m| InputError::new(&e.profile, m))?;
+        if let Method::Point(_) = method(name, 0).map_err(|m| InputError::new(&e.profile, m))? {
+            let Some(path) = &e.point_model else {
+                return Err(InputError::new(&e.profile, format!("`{name}` needs a point model (--point-model)")));
+            };
+            OnnxPointModel::open(path, 1)?;
+        }
     }
     for s in &e.scenarios {
         Scenario::named(s, 0, None).map_err(|m| InputError::new(&e.layout, m.to_string()))?;
@@ -136,7 +193,7 @@ pub fn evaluate(e: &GraspingEval) -> Result<Vec<Trial>, InputError> {
     let scenes: Vec<(String, u64)> =
         e.scenarios.iter().flat_map(|s| e.seeds.iter().map(move |&seed| (s.clone(), seed))).collect();
     let results = in_parallel(&scenes, e.jobs, |(scenario, seed)| {
-        let r = scene_trials(&layout, &profile, scenario, *seed, &e.strategies, e.insert_depth, e.lift);
+        let r = scene_trials(e, &layout, &profile, scenario, *seed);
         eprintln!(
             "scene {scenario} seed {seed}: {}",
             match &r {
