@@ -224,7 +224,7 @@ impl CloudStage {
 
 /// `centre` if it has depth, else the region pixel with depth nearest to it (squared pixel
 /// distance, ties row-major).
-fn nearest_pixel_with_depth(region: &Mask, depth: &DepthImage, centre: Pixel) -> Option<Pixel> {
+pub(crate) fn nearest_pixel_with_depth(region: &Mask, depth: &DepthImage, centre: Pixel) -> Option<Pixel> {
     if depth.at(centre) != 0 {
         return Some(centre);
     }

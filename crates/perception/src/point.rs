@@ -14,7 +14,7 @@ use garmentflow_surface_variation::{
 };
 use garmentflow_types::{CameraModel, DepthImage, Mask, Pixel, Point3};
 
-use crate::pipeline::{GraspParams, NoGrasp};
+use crate::pipeline::{nearest_pixel_with_depth, GraspParams, NoGrasp};
 
 /// Half-width of the scene patch de-projected around the predicted point, metres at its depth.
 pub const POINT_WINDOW: f64 = 0.05;
@@ -110,13 +110,8 @@ fn nearest_with_depth(depth: &DepthImage, centre: Pixel, radius: u32) -> Option<
     if centre.u >= depth.width || centre.v >= depth.height {
         return None;
     }
-    if depth.at(centre) != 0 {
-        return Some(centre);
-    }
-    window(depth.width, depth.height, centre, radius)
-        .pixels()
-        .filter(|&q| depth.at(q) != 0 && q.distance_squared(&centre) <= (radius * radius) as u64)
-        .min_by_key(|q| (q.distance_squared(&centre), *q))
+    let square = window(depth.width, depth.height, centre, radius);
+    nearest_pixel_with_depth(&square, depth, centre).filter(|q| q.distance_squared(&centre) <= (radius * radius) as u64)
 }
 
 /// The square of pixels within `half` of `centre` (Chebyshev), clipped to the image.
