@@ -8,7 +8,7 @@ use garmentflow_camera::read_depth_png;
 use garmentflow_perception::splitmix64;
 use garmentflow_segmenter::{hsv_mask, HsvRange};
 use garmentflow_types::png_io::{read_png, write_gray16, write_gray8, Channels, Samples};
-use garmentflow_types::InputError;
+use garmentflow_types::{InputError, TaggedPoint};
 use serde::{Deserialize, Serialize};
 
 use crate::folders::FrameSource;
@@ -35,29 +35,15 @@ pub struct Frame {
     pub point: Option<TaggedPoint>,
 }
 
-/// Where the tagged region centre is in a frame: the point-prediction model's label.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TaggedPoint {
-    /// Column, pixels.
-    pub u: f64,
-    /// Row, pixels.
-    pub v: f64,
-    /// Seen by the camera (false: hidden or out of view; the model should then find nothing).
-    pub visible: bool,
-}
-
-impl TaggedPoint {
-    /// Reads a `point/<frame>.json` label.
-    pub fn read(path: &Path) -> Result<Self, InputError> {
-        let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
-        let p: Self = serde_json::from_str(&text)
-            .map_err(|e| InputError::at(path, e.line(), e.column(), format!("not a point label: {e}")))?;
-        if !(p.u.is_finite() && p.v.is_finite()) {
-            return Err(InputError::new(path, "the point's coordinates are not finite"));
-        }
-        Ok(p)
+/// Reads a `point/<frame>.json` label.
+pub fn read_point_label(path: &Path) -> Result<TaggedPoint, InputError> {
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
+    let p: TaggedPoint = serde_json::from_str(&text)
+        .map_err(|e| InputError::at(path, e.line(), e.column(), format!("not a point label: {e}")))?;
+    if !(p.u.is_finite() && p.v.is_finite()) {
+        return Err(InputError::new(path, "the point's coordinates are not finite"));
     }
+    Ok(p)
 }
 
 impl Frame {
@@ -83,7 +69,7 @@ impl Frame {
             height: depth.height,
             rgb,
             depth: depth.data.into_owned(),
-            point: src.point.as_deref().map(TaggedPoint::read).transpose()?,
+            point: src.point.as_deref().map(read_point_label).transpose()?,
         })
     }
 }

@@ -16,4 +16,5 @@ pub mod label;
 pub mod morphology;
 
 pub use folders::{find_frames, FrameSource};
-pub use label::{label, read_manifest, Frame, LabelOptions, Manifest, ManifestEntry, Split, TaggedPoint};
+pub use garmentflow_types::TaggedPoint;
+pub use label::{label, read_manifest, Frame, LabelOptions, Manifest, ManifestEntry, Split};

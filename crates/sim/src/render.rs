@@ -10,7 +10,7 @@
 //! ≈ 1 mm at 0.5 m for the D435i; a pixel whose neighbour is nearer by more than
 //! `edge_hole_step` is lost (depth 0), as stereo matching loses occluded edges.
 
-use garmentflow_types::CameraModel;
+use garmentflow_types::{CameraModel, TaggedPoint};
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 
 use crate::cell::SimCell;
@@ -42,18 +42,7 @@ pub struct Frame {
     /// Row-major RGB, 3 bytes per pixel.
     pub rgb: Vec<u8>,
     /// Where each garment's tagged region centre appears, in garment order.
-    pub tags: Vec<TagPoint>,
-}
-
-/// A garment's tag (its region centre, [`crate::garment::GarmentMesh::tag`]) as the camera sees it.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct TagPoint {
-    /// Column of its projection, pixels (may lie outside the image).
-    pub u: f64,
-    /// Row of its projection, pixels.
-    pub v: f64,
-    /// In the image, in front of the camera, and not hidden behind another surface.
-    pub visible: bool,
+    pub tags: Vec<TaggedPoint>,
 }
 
 /// A tag hidden by a surface nearer than its own depth by more than this is not visible, metres
@@ -61,14 +50,13 @@ pub struct TagPoint {
 pub const TAG_OCCLUSION: f64 = 0.01;
 
 /// Projects garment `g`'s tag through the camera; `metric` is the frame's noise-free depth.
-pub fn tag_point(cell: &SimCell, g: usize, metric: &[f64]) -> TagPoint {
+pub fn tag_point(cell: &SimCell, g: usize, metric: &[f64]) -> TaggedPoint {
     let camera = &cell.layout.camera;
-    let e = &camera.extrinsics;
-    let to_camera = Isometry3::from_parts(Translation3::from(e.translation), e.rotation).inverse();
+    let to_camera = base_to_camera(camera);
     let tag = cell.garments()[g].placed.mesh.tag;
     let p = to_camera * Point3::from(cell.vertices(g)[tag]);
     if p.z <= 0.0 {
-        return TagPoint { u: -1.0, v: -1.0, visible: false };
+        return TaggedPoint { u: -1.0, v: -1.0, visible: false };
     }
     let (u, v) = (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy);
     let (w, h) = (camera.width as f64, camera.height as f64);
@@ -77,7 +65,7 @@ pub fn tag_point(cell: &SimCell, g: usize, metric: &[f64]) -> TagPoint {
         let seen = metric[v.round().min(h - 1.0) as usize * camera.width as usize + u.round().min(w - 1.0) as usize];
         seen > 0.0 && seen >= p.z - TAG_OCCLUSION
     };
-    TagPoint { u, v, visible }
+    TaggedPoint { u, v, visible }
 }
 
 /// Colours of the scene.
@@ -211,6 +199,12 @@ pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
     out
 }
 
+/// The base frame seen from the camera: the inverse of its extrinsics.
+fn base_to_camera(camera: &CameraModel) -> Isometry3<f64> {
+    let e = &camera.extrinsics;
+    Isometry3::from_parts(Translation3::from(e.translation), e.rotation).inverse()
+}
+
 /// Rasterises `triangles` through `camera`: nearest surface per pixel, Lambert-shaded colour.
 /// Depth is noise-free, in metres (0: nothing).
 pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec<u8>) {
@@ -218,10 +212,7 @@ pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec
     let mut depth = vec![f64::INFINITY; w * h];
     let mut order = vec![f64::INFINITY; w * h];
     let mut rgb = vec![0u8; w * h * 3];
-    let to_camera = {
-        let e = &camera.extrinsics;
-        Isometry3::from_parts(Translation3::from(e.translation), e.rotation).inverse()
-    };
+    let to_camera = base_to_camera(camera);
     const NEAR: f64 = 0.05;
     for tri in triangles {
         let c = tri.corners.map(|p| (to_camera * Point3::from(p)).coords);

@@ -280,3 +280,16 @@ mod tests {
         assert_eq!(wide.bounding_box(), Some((0, 0, 12, 1)));
     }
 }
+
+/// Where a garment's tagged region centre appears in a frame: the label of the Predicted-Point
+/// model (the simulated cell writes it per frame, `garmentflow label` carries it on).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaggedPoint {
+    /// Column, pixels (may lie outside the image).
+    pub u: f64,
+    /// Row, pixels.
+    pub v: f64,
+    /// Seen by the camera (false: hidden or out of view; the model should then find nothing).
+    pub visible: bool,
+}

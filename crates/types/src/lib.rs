@@ -13,4 +13,4 @@ pub mod png_io;
 pub use camera::CameraModel;
 pub use error::InputError;
 pub use geometry::{Pca, Point3, Pose};
-pub use image::{DepthImage, Mask, Pixel, Run};
+pub use image::{DepthImage, Mask, Pixel, Run, TaggedPoint};
