@@ -21,6 +21,8 @@ gripper:
   max_width: 0.085           # executive.yaml's gripper open_width
   speed: 0.15                # m/s, fingers together
   friction: 1.5              # high-friction pads
+region_relief: 0.01          # the collar band is drawn 1 cm proud of the cloth (a real collar's plies
+                             # and stand; the flex is a zero-thickness sheet); physics unchanged
 noise:                       # RealSense D435i error model: sigma = z^2 * subpixel / (fx * baseline)
   subpixel: 0.08
   baseline: 0.05

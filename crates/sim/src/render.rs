@@ -54,7 +54,7 @@ pub fn tag_point(cell: &SimCell, g: usize, metric: &[f64]) -> TaggedPoint {
     let camera = &cell.layout.camera;
     let to_camera = base_to_camera(camera);
     let tag = cell.garments()[g].placed.mesh.tag;
-    let p = to_camera * Point3::from(cell.vertices(g)[tag]);
+    let p = to_camera * Point3::from(drawn_vertices(cell, g)[tag]);
     if p.z <= 0.0 {
         return TaggedPoint { u: -1.0, v: -1.0, visible: false };
     }
@@ -185,7 +185,7 @@ pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
         );
     }
     for (i, garment) in cell.garments().iter().enumerate() {
-        let v = cell.vertices(i);
+        let v = drawn_vertices(cell, i);
         let mesh = &garment.placed.mesh;
         for (k, tri) in mesh.triangles.iter().enumerate() {
             let (colour, bias) = if mesh.region_triangle[k] {
@@ -197,6 +197,39 @@ pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
         }
     }
     out
+}
+
+/// Garment `g`'s vertices as drawn: the flex's, with the region band's raised by the layout's
+/// `region_relief` along its camera-facing normal. The flex is a zero-thickness sheet, so a
+/// band sewn flat on it lies flush with the body in depth, where a real collar (several plies,
+/// interfaced, rolled over its stand) stands proud of it; the relief draws that top surface.
+/// The physics is untouched: fingers meet the flex.
+pub fn drawn_vertices(cell: &SimCell, g: usize) -> Vec<[f64; 3]> {
+    let mut v = cell.vertices(g);
+    let relief = cell.layout.region_relief;
+    if relief <= 0.0 {
+        return v;
+    }
+    let mesh = &cell.garments()[g].placed.mesh;
+    let eye = Vector3::from(cell.layout.camera.extrinsics.translation);
+    let mut normals = vec![Vector3::zeros(); v.len()];
+    for (tri, _) in mesh.triangles.iter().zip(&mesh.region_triangle).filter(|(_, &r)| r) {
+        let [a, b, c] = tri.map(|j| Vector3::from(v[j]));
+        let mut n = (b - a).cross(&(c - a));
+        if n.dot(&(eye - a)) < 0.0 {
+            n = -n; // the side the camera sees
+        }
+        for &j in tri {
+            normals[j] += n;
+        }
+    }
+    for (j, n) in normals.iter().enumerate() {
+        if let Some(n) = n.try_normalize(1e-12) {
+            let p = Vector3::from(v[j]) + n * relief;
+            v[j] = [p.x, p.y, p.z];
+        }
+    }
+    v
 }
 
 /// The base frame seen from the camera: the inverse of its extrinsics.

@@ -98,6 +98,9 @@ pub struct CellLayout {
     pub fps: f64,
     /// Arm joints at the start (the executive's home).
     pub home_joints: [f64; 6],
+    /// How far the region band is drawn proud of the cloth, metres (0: flush, the flex as it
+    /// is); see [`crate::render::drawn_vertices`].
+    pub region_relief: f64,
 }
 
 #[derive(Deserialize)]
@@ -111,6 +114,8 @@ struct RawLayout {
     peg: Peg,
     gripper: Gripper,
     noise: DepthNoise,
+    #[serde(default)]
+    region_relief: f64,
 }
 
 impl CellLayout {
@@ -150,6 +155,9 @@ impl CellLayout {
         if raw.table.size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
             return Err(err("size", "table size must be two positive numbers".into()));
         }
+        if !(raw.region_relief.is_finite() && (0.0..=0.05).contains(&raw.region_relief)) {
+            return Err(err("region_relief", format!("region_relief must be 0 to 0.05 m, not {}", raw.region_relief)));
+        }
         if raw.noise.subpixel < 0.0 || raw.peg.friction < 0.0 || raw.gripper.friction < 0.0 {
             return Err(err("friction", "friction and noise must not be negative".into()));
         }
@@ -164,6 +172,7 @@ impl CellLayout {
             noise: raw.noise,
             fps: raw.fps,
             home_joints: raw.home_joints,
+            region_relief: raw.region_relief,
         })
     }
 

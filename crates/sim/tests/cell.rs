@@ -64,7 +64,9 @@ fn the_camera_sees_the_garment_at_its_depth_and_the_collar_in_blue() {
     }
     assert!(blue >= 8, "only {blue} of 25 pixels around the collar are blue");
     let mean = depths.iter().sum::<f64>() / depths.len() as f64;
-    assert!((mean - pc.z).abs() < 0.01, "depth {mean} m where the collar is {} m away", pc.z);
+    // The band is drawn `region_relief` nearer than the cloth it is sewn on.
+    let drawn = pc.z - l.region_relief;
+    assert!((mean - drawn).abs() < 0.01, "depth {mean} m where the collar is drawn {drawn} m away");
     // Noise: neighbouring table pixels differ (σ ≈ 2 mm at 0.75 m) but stay within a few σ.
     let table: Vec<u16> = (0..50).map(|k| f.depth[20 * cam.width as usize + 300 + k]).collect();
     assert!(table.iter().any(|&d| d != table[0]), "noise-free depth");
@@ -90,6 +92,38 @@ fn the_tag_is_seen_on_the_collar_unless_something_hides_it() {
     let n = w * l.camera.height as usize;
     assert!(!tag_point(&cell, 0, &vec![0.1; n]).visible);
     assert!(!tag_point(&cell, 0, &vec![0.0; n]).visible, "no surface at all: the tag is not seen either");
+}
+
+#[test]
+fn a_region_relief_draws_the_band_proud_of_the_body_and_leaves_the_physics_alone() {
+    let flush = CellLayout { region_relief: 0.0, ..layout() };
+    let raised = CellLayout { region_relief: 0.012, ..layout() };
+    let a = Scenario::named("fd", 2, None).unwrap().build(&flush).unwrap();
+    let b = Scenario::named("fd", 2, None).unwrap().build(&raised).unwrap();
+    assert_eq!(a.vertices(0), b.vertices(0), "the relief is drawn, not simulated");
+    let (fa, fb) = (render(&a, &mut Rng::new(9)), render(&b, &mut Rng::new(9)));
+    assert_eq!(fa.rgb.len(), fb.rgb.len());
+    // Median depth of the blue pixels and of the white ones, per frame, millimetres.
+    let median = |f: &garmentflow_sim::render::Frame, want_blue: bool| {
+        let mut d: Vec<u16> = (0..f.depth.len())
+            .filter(|&k| {
+                let [r, g, bl] = [f.rgb[3 * k] as i32, f.rgb[3 * k + 1] as i32, f.rgb[3 * k + 2] as i32];
+                let blue = bl > r + 60 && bl > g + 40;
+                let white = r > 180 && g > 180 && bl > 180;
+                f.depth[k] > 0 && if want_blue { blue } else { white }
+            })
+            .map(|k| f.depth[k])
+            .collect();
+        d.sort_unstable();
+        d[d.len() / 2] as f64
+    };
+    let (flush_step, raised_step) = (median(&fa, false) - median(&fa, true), median(&fb, false) - median(&fb, true));
+    assert!(flush_step.abs() <= 2.0, "a flat band lies flush: {flush_step} mm");
+    assert!((raised_step - 12.0).abs() <= 3.0, "the band stands 12 mm proud: {raised_step} mm");
+    // The tag rides on the drawn band: still seen, now nearer the camera.
+    let (ta, tb) = (fa.tags[0], fb.tags[0]);
+    assert!(tb.visible, "{tb:?}");
+    assert!((ta.u - tb.u).hypot(ta.v - tb.v) < 15.0, "{ta:?} vs {tb:?}");
 }
 
 #[test]
