@@ -113,6 +113,14 @@ fn bad_dataflows_and_choices_are_refused_with_the_file_and_the_reason() {
     let err = run(&wrong, &["--without", "viz"]);
     assert!(err.contains("wrong.yml: node `sim`") && err.contains("cr9"), "{err}");
 
+    // A region profile that is not there, and one for a dataflow whose nodes read none.
+    let err = run(&repo().join("dataflow.sim.yml"), &["--profile", "config/regions/nowhere.yaml"]);
+    assert!(err.contains("config/regions/nowhere.yaml: no such region profile"), "{err}");
+    let unprofiled = dir.join("unprofiled.yml");
+    std::fs::write(&unprofiled, absolute.replace("GARMENTFLOW_PROFILE:", "GARMENTFLOW_UNUSED:")).unwrap();
+    let err = run(&unprofiled, &["--profile", "config/regions/collar.yaml"]);
+    assert!(err.contains("unprofiled.yml: no node reads a region profile"), "{err}");
+
     let out = garmentflow_in(&repo(), &["eval", "hanging", "--garments", "XX"]).output().unwrap();
     assert!(!out.status.success() && text(&out).1.contains("no garment `XX` in the catalogue"), "{:?}", text(&out));
     let _ = std::fs::remove_dir_all(&dir);

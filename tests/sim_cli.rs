@@ -62,6 +62,44 @@ fn a_scene_is_written_with_its_state_and_its_model_prints() {
 }
 
 #[test]
+fn many_scenes_become_recordings_of_what_the_cell_sees() {
+    let rec = temp("scenes");
+    let r = rec.to_str().unwrap();
+    let args = ["sim", "scenes", "-o", r, "--garments", "TS,C1", "--scenarios", "fd,cr2", "--seeds", "1", "--first-seed", "1000"];
+    let out = garmentflow(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).starts_with("4 scenes in "));
+    for g in ["TS", "C1"] {
+        let mut names: Vec<String> = std::fs::read_dir(rec.join(g).join("depth"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["cr2_1000.png", "fd_1000.png"]);
+        // The tag is labelled where one garment is in view, not in the two-garment drops.
+        let points: Vec<_> = std::fs::read_dir(rec.join(g).join("point")).unwrap().collect();
+        assert_eq!(points.len(), 1, "{g}: the fd scene only");
+    }
+    assert!(rec.join("camera.yaml").is_file());
+    // The same frame as `sim scene` renders for that scene.
+    let one = temp("one-scene");
+    let out = garmentflow(&["sim", "scene", "--scenario", "fd", "--seed", "1000", "--garment", "C1", "-o", one.to_str().unwrap()]);
+    assert!(out.status.success());
+    let read = |p: PathBuf| std::fs::read(p).unwrap();
+    assert_eq!(read(one.join("depth/000000.png")), read(rec.join("C1/depth/fd_1000.png")));
+    assert_eq!(read(one.join("point/000000.json")), read(rec.join("C1/point/fd_1000.json")));
+    // A bad scenario is refused before anything is built.
+    let bad = temp("scenes-bad");
+    let out = garmentflow(&["sim", "scenes", "-o", bad.to_str().unwrap(), "--scenarios", "fd,cr9"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scenario `cr9`"));
+    assert!(!bad.exists(), "nothing written");
+    for d in [rec, one] {
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
+#[test]
 fn bad_layouts_and_scenes_are_refused_with_the_reason() {
     let dir = temp("bad");
     std::fs::create_dir_all(&dir).unwrap();

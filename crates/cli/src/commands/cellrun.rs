@@ -23,6 +23,9 @@ pub struct CellPlan {
     pub seed: Option<u64>,
     /// One catalogue garment for the scene.
     pub garment: Option<String>,
+    /// A region profile for every node the file gives one (`GARMENTFLOW_PROFILE`), e.g.
+    /// `config/regions/collar-learned.yaml` to perceive with the learned U-Net.
+    pub profile: Option<PathBuf>,
     /// Node ids left out of the run (e.g. `viz`).
     pub without: Vec<String>,
     /// The most simulated time to run, seconds.
@@ -95,6 +98,28 @@ impl CellRun {
     }
 }
 
+/// Points every node that reads a region profile at `profile` (resolved against the working
+/// directory, as a command-line path is, not the dataflow's folder).
+fn override_profile(flow: &mut Dataflow, profile: &std::path::Path, file: &str) -> eyre::Result<()> {
+    let absolute = std::path::absolute(profile).map_err(|e| eyre::eyre!("{}: {e}", profile.display()))?;
+    if !absolute.is_file() {
+        eyre::bail!("{}: no such region profile", profile.display());
+    }
+    let key = "GARMENTFLOW_PROFILE";
+    let mut any = false;
+    for n in flow.nodes.iter_mut().filter(|n| n.env.contains_key(key)) {
+        if let Some(flag) = flag_of_env(key).filter(|f| gives_flag(n, f)) {
+            eyre::bail!("{file}: node `{}` sets {flag} in its args; change it there", n.id);
+        }
+        n.env.insert(key.into(), absolute.display().to_string());
+        any = true;
+    }
+    if !any {
+        eyre::bail!("{file}: no node reads a region profile ({key}) to override");
+    }
+    Ok(())
+}
+
 /// Runs the plan. Errors name the file and node.
 pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
     for (what, v) in [("seconds", plan.seconds), ("settle", plan.settle)] {
@@ -130,6 +155,9 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
             }
             sim.env.insert(key.into(), v);
         }
+    }
+    if let Some(profile) = &plan.profile {
+        override_profile(&mut flow, profile, &file)?;
     }
     let dir = flow.dir().to_path_buf();
     let mut cell = Lockstep::new(&flow, |n| -> eyre::Result<Option<Box<dyn Stage>>> {

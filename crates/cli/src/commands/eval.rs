@@ -107,6 +107,10 @@ enum What {
         /// The first seed.
         #[arg(long, default_value_t = 1)]
         first_seed: u64,
+        /// A region profile for every node that reads one, instead of the dataflow's (e.g.
+        /// config/regions/collar-learned.yaml: perceive with the learned U-Net).
+        #[arg(long)]
+        profile: Option<PathBuf>,
         /// Trials simulated at once (one thread each).
         #[arg(long, default_value_t = 2)]
         jobs: usize,
@@ -234,12 +238,13 @@ pub fn run(args: &EvalArgs) -> ExitCode {
             };
             grasping(&e, json.as_deref())
         }
-        What::Hanging { dataflow, garments, configs, trials, first_seed, jobs, seconds, settle, json } => {
+        What::Hanging { dataflow, garments, configs, trials, first_seed, profile, jobs, seconds, settle, json } => {
             let e = HangingEval {
                 dataflow: dataflow.clone(),
                 garments: garments.clone(),
                 configs: configs.clone(),
                 seeds: (*first_seed..first_seed.saturating_add(*trials)).collect(),
+                profile: profile.clone(),
                 jobs: *jobs,
                 seconds: *seconds,
                 settle: *settle,

@@ -21,6 +21,8 @@ pub struct HangingEval {
     pub configs: Vec<String>,
     /// Seeds of each garment and configuration.
     pub seeds: Vec<u64>,
+    /// A region profile instead of the dataflow's (see [`CellPlan::profile`]).
+    pub profile: Option<PathBuf>,
     /// Worker threads.
     pub jobs: usize,
     /// The most simulated time a trial may take, seconds.
@@ -71,6 +73,7 @@ pub fn evaluate(e: &HangingEval) -> Result<Vec<HangTrial>, String> {
             scenario: Some(scenario_of(config).expect("checked").to_string()),
             seed: Some(*seed),
             garment: Some(garment.clone()),
+            profile: e.profile.clone(),
             without: vec!["viz".into()],
             seconds: e.seconds,
             settle: e.settle,

@@ -1,11 +1,12 @@
 //! `garmentflow sim`: the simulated cell outside a dataflow — a scene's MuJoCo model, a rendered
-//! and saved scene, and RGB-D recordings of garments being handled for `garmentflow label`.
+//! and saved scene, and RGB-D recordings for `garmentflow label`: many settled scenes, or
+//! garments being handled.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Subcommand};
-use garmentflow_sim::garment::{by_name, catalogue};
+use garmentflow_sim::garment::{by_name, catalogue, GarmentSpec};
 use garmentflow_sim::record::{record_garment, RecordPlan};
 use garmentflow_sim::render::{render, Frame};
 use garmentflow_sim::rng::Rng;
@@ -15,6 +16,7 @@ use garmentflow_types::png_io::{write_gray16, write_rgb8};
 use garmentflow_types::InputError;
 
 use super::cellrun::{run_cell, CellPlan};
+use super::workers::in_parallel;
 
 /// Arguments of `garmentflow sim`.
 #[derive(Args)]
@@ -58,6 +60,10 @@ enum SimCommand {
         /// Override the garment (TS, S1 ... D2, trousers).
         #[arg(long)]
         garment: Option<String>,
+        /// A region profile for every node that reads one, instead of the file's (e.g.
+        /// config/regions/collar-learned.yaml: perceive with the learned U-Net).
+        #[arg(long)]
+        profile: Option<PathBuf>,
         /// Node ids to leave out (e.g. viz).
         #[arg(long, value_delimiter = ',')]
         without: Vec<String>,
@@ -78,6 +84,30 @@ enum SimCommand {
         /// The folder to write.
         #[arg(short, long)]
         output: PathBuf,
+    },
+    /// Build and settle many scenes — the views the cell's perception meets — and write them as
+    /// recordings for `garmentflow label`: <output>/<garment>/{rgb,depth}/<scenario>_<seed>.png,
+    /// the tagged collar centre of single-garment scenes in <output>/<garment>/point/, and
+    /// <output>/camera.yaml. Each garment of the list is every garment of its scenes.
+    Scenes {
+        /// The folder to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Catalogue garments (default: all of them).
+        #[arg(long, value_delimiter = ',')]
+        garments: Vec<String>,
+        /// Scenarios.
+        #[arg(long, value_delimiter = ',', default_value = "fd,cr1,cr2,cr3,cr4")]
+        scenarios: Vec<String>,
+        /// Scenes per garment and scenario (seeds first-seed, first-seed + 1, ...).
+        #[arg(long, default_value_t = 10)]
+        seeds: u64,
+        /// The first seed (keep clear of the evaluations' seeds, which start at 1).
+        #[arg(long, default_value_t = 1000)]
+        first_seed: u64,
+        /// Scenes built at once (one thread each).
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
     },
     /// Record garments being handled: <output>/<garment>/{rgb,depth}/<frame>.png, the tagged
     /// collar centre in <output>/<garment>/point/<frame>.json, and <output>/camera.yaml: the
@@ -155,12 +185,13 @@ fn copy_camera(layout: &CellLayout, dir: &Path) -> Result<(), Failure> {
 }
 
 fn run_command(args: &SimArgs) -> Result<(), Failure> {
-    if let SimCommand::Run { dataflow, scenario, seed, garment, without, seconds, settle } = &args.command {
+    if let SimCommand::Run { dataflow, scenario, seed, garment, profile, without, seconds, settle } = &args.command {
         let plan = CellPlan {
             dataflow: dataflow.clone(),
             scenario: scenario.clone(),
             seed: *seed,
             garment: garment.clone(),
+            profile: profile.clone(),
             without: without.clone(),
             seconds: *seconds,
             settle: *settle,
@@ -185,15 +216,29 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             std::fs::write(output.join("state.json"), state).map_err(|e| InputError::new(output, e.to_string()))?;
             println!("scene {} seed {} written to {} (t = {:.2} s)", s.scenario, s.seed, output.display(), cell.time());
         }
+        SimCommand::Scenes { output, garments, scenarios, seeds, first_seed, jobs } => {
+            let specs = garment_specs(garments)?;
+            // Every name is checked before the first scene is built.
+            for s in scenarios {
+                Scenario::named(s, *first_seed, None)?;
+            }
+            copy_camera(&layout, output)?;
+            let mut items = Vec::new();
+            for spec in &specs {
+                for s in scenarios {
+                    items.extend((0..*seeds).map(|k| (spec.name.clone(), s.clone(), first_seed.saturating_add(k))));
+                }
+            }
+            let written = in_parallel(&items, *jobs, |(garment, scenario, seed)| -> Result<(), Failure> {
+                let cell = Scenario::named(scenario, *seed, Some(garment))?.build(&layout)?;
+                let frame = render(&cell, &mut Rng::new(*seed));
+                write_frame(&output.join(garment), &format!("{scenario}_{seed}"), &frame)
+            });
+            written.into_iter().collect::<Result<Vec<()>, _>>()?;
+            println!("{} scenes in {}", items.len(), output.display());
+        }
         SimCommand::Record { output, garments, frames, fps, seed } => {
-            let specs = if garments.is_empty() {
-                catalogue()
-            } else {
-                garments
-                    .iter()
-                    .map(|g| by_name(g).ok_or_else(|| SimError::Command(format!("no garment `{g}` in the catalogue"))))
-                    .collect::<Result<Vec<_>, _>>()?
-            };
+            let specs = garment_specs(garments)?;
             copy_camera(&layout, output)?;
             for (i, spec) in specs.iter().enumerate() {
                 let dir = output.join(&spec.name);
@@ -204,6 +249,14 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
         }
     }
     Ok(())
+}
+
+/// The catalogue garments named (all of them for none).
+fn garment_specs(names: &[String]) -> Result<Vec<GarmentSpec>, SimError> {
+    if names.is_empty() {
+        return Ok(catalogue());
+    }
+    names.iter().map(|g| by_name(g).ok_or_else(|| SimError::Command(format!("no garment `{g}` in the catalogue")))).collect()
 }
 
 /// Runs the subcommand; bad input exits 1 with one line.
