@@ -244,19 +244,35 @@ fn tagged_points_to_a_point_model_used_from_rust() {
     run(Command::new(env!("CARGO_BIN_EXE_garmentflow"))
         .args(["label", dir.join("rec").to_str().unwrap(), "-o", data.to_str().unwrap(), "--val-fraction", "0.25"])
         .current_dir(repo()));
+    // The point model starts from a segmenter of the same network (it already finds the band).
+    let train = |task: &str, out: &Path, extra: &[&str]| {
+        Command::new(python())
+            .args(["-m", "garmentflow_train.train", "--task", task, "--data", data.to_str().unwrap()])
+            .args(["--out", out.to_str().unwrap(), "--encoder", "resnet18", "--encoder-weights", "none"])
+            .args(["--encoder-depth", "3", "--decoder-channels", "32,16,8", "--size", "32x64"])
+            .args(["--epochs", "2", "--batch", "4", "--max-steps", "4", "--threads", "2"])
+            .args(extra)
+            .current_dir(repo().join("training"))
+            .output()
+            .unwrap()
+    };
+    let seg_dir = dir.join("seg");
+    assert!(train("segmentation", &seg_dir, &[]).status.success());
+    let missing = train("point", &dir.join("bad"), &["--init-from", "/nonexistent/best.pt"]);
+    let stderr = String::from_utf8_lossy(&missing.stderr);
+    assert!(!missing.status.success() && stderr.contains("--init-from /nonexistent/best.pt"), "{stderr}");
     let model_dir = dir.join("run");
-    let stdout = run(Command::new(python())
-        .args(["-m", "garmentflow_train.train", "--task", "point", "--data", data.to_str().unwrap()])
-        .args(["--out", model_dir.to_str().unwrap(), "--encoder", "resnet18", "--encoder-weights", "none"])
-        .args(["--encoder-depth", "3", "--decoder-channels", "32,16,8", "--size", "32x64"])
-        .args(["--epochs", "2", "--batch", "4", "--max-steps", "4", "--threads", "2"])
-        .current_dir(repo().join("training")));
+    let init = seg_dir.join("best.pt");
+    let out = train("point", &model_dir, &["--init-from", init.to_str().unwrap()]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("best val accuracy") && stdout.contains("ONNX Runtime vs PyTorch"), "{stdout}");
     let model = model_dir.join("model.onnx");
     let sidecar: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(model.with_extension("json")).unwrap()).unwrap();
     assert_eq!(sidecar["format"], "garmentflow-point/1");
     assert_eq!(sidecar["threshold"], 0.3);
+    assert_eq!(sidecar["initialised_from"], init.to_str().unwrap());
 
     // Python's onnxruntime heatmap for one frame; Rust's logits and peak must agree with it.
     let depth_png = data.join("depth/G1__0004.png");
