@@ -1,7 +1,7 @@
-//! The shipped default model (`models/collar-mobilenetv2-240x320.onnx`, trained on synthetic
-//! scenes, see models/README.md) on the committed test scenes, which come from the same renderer
-//! family but were never trained on: it must find their collars. Needs `ORT_DYLIB_PATH`
-//! (`./run test` sets it).
+//! The shipped default model (`models/collar-mobilenetv2-240x320.onnx`, trained on scenes of the
+//! simulated cell, see models/README.md) on committed frames of that cell it never trained on:
+//! two validation scenes of the training garment (TS) and two scenes of garments it never saw.
+//! Needs `ORT_DYLIB_PATH` (`./run test` sets it).
 #![cfg(feature = "onnx")]
 
 use std::path::{Path, PathBuf};
@@ -15,14 +15,15 @@ fn repo() -> PathBuf {
 }
 
 #[test]
-fn the_default_model_finds_the_collars_of_the_test_scenes() {
+fn the_default_model_finds_the_collars_of_simulated_scenes() {
     let mut seg = OnnxSegmenter::open(&repo().join("models/collar-mobilenetv2-240x320.onnx"), 2)
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(seg.config().encoder, "mobilenet_v2");
-    // Measured when the model was shipped: 0.850, 0.763, 0.693 (tilted 20°, beyond the ±10° of
-    // training) and 0.273 (6 % dropout and 70 holes in the collar, far more than in training).
-    // The labels include small false-positive blobs, which count against the model.
-    for (scene, least) in [("sample", 0.8), ("scene-two-collars", 0.7), ("scene-tilted", 0.6), ("scene-holes", 0.2)] {
+    // tests/data/sim-*: the first validation (TS) and test (unseen garment) frame of each kind in
+    // the training dataset's manifest — folded TS__fd_1036, four dropped shirts TS__cr4_1057,
+    // folded polo P1__fd_1000, three dropped long-sleeved shirts L1__cr3_1000. IoU measured when
+    // the model was shipped: 0.906, 0.804, 0.907, 0.856.
+    for (scene, least) in [("sim-seen-fd", 0.85), ("sim-seen-cr", 0.75), ("sim-unseen-fd", 0.85), ("sim-unseen-cr", 0.8)] {
         let dir = repo().join("tests/data").join(scene);
         let depth = read_depth_png(&dir.join("depth.png")).unwrap();
         let label = read_mask_png(&dir.join("mask.png")).unwrap();
