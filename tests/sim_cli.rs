@@ -65,7 +65,20 @@ fn a_scene_is_written_with_its_state_and_its_model_prints() {
 fn many_scenes_become_recordings_of_what_the_cell_sees() {
     let rec = temp("scenes");
     let r = rec.to_str().unwrap();
-    let args = ["sim", "scenes", "-o", r, "--garments", "TS,C1", "--scenarios", "fd,cr2", "--seeds", "1", "--first-seed", "1000"];
+    let args = [
+        "sim",
+        "scenes",
+        "-o",
+        r,
+        "--garments",
+        "TS,C1",
+        "--scenarios",
+        "fd,cr2",
+        "--seeds",
+        "1",
+        "--first-seed",
+        "1000",
+    ];
     let out = garmentflow(&args);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("4 scenes in "));
@@ -83,7 +96,18 @@ fn many_scenes_become_recordings_of_what_the_cell_sees() {
     assert!(rec.join("camera.yaml").is_file());
     // The same frame as `sim scene` renders for that scene.
     let one = temp("one-scene");
-    let out = garmentflow(&["sim", "scene", "--scenario", "fd", "--seed", "1000", "--garment", "C1", "-o", one.to_str().unwrap()]);
+    let out = garmentflow(&[
+        "sim",
+        "scene",
+        "--scenario",
+        "fd",
+        "--seed",
+        "1000",
+        "--garment",
+        "C1",
+        "-o",
+        one.to_str().unwrap(),
+    ]);
     assert!(out.status.success());
     let read = |p: PathBuf| std::fs::read(p).unwrap();
     assert_eq!(read(one.join("depth/000000.png")), read(rec.join("C1/depth/fd_1000.png")));

@@ -23,7 +23,9 @@ fn the_default_model_finds_the_collars_of_simulated_scenes() {
     // the training dataset's manifest — folded TS__fd_1036, four dropped shirts TS__cr4_1057,
     // folded polo P1__fd_1000, three dropped long-sleeved shirts L1__cr3_1000. IoU measured when
     // the model was shipped: 0.906, 0.804, 0.907, 0.856.
-    for (scene, least) in [("sim-seen-fd", 0.85), ("sim-seen-cr", 0.75), ("sim-unseen-fd", 0.85), ("sim-unseen-cr", 0.8)] {
+    for (scene, least) in
+        [("sim-seen-fd", 0.85), ("sim-seen-cr", 0.75), ("sim-unseen-fd", 0.85), ("sim-unseen-cr", 0.8)]
+    {
         let dir = repo().join("tests/data").join(scene);
         let depth = read_depth_png(&dir.join("depth.png")).unwrap();
         let label = read_mask_png(&dir.join("mask.png")).unwrap();

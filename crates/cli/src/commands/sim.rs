@@ -256,7 +256,10 @@ fn garment_specs(names: &[String]) -> Result<Vec<GarmentSpec>, SimError> {
     if names.is_empty() {
         return Ok(catalogue());
     }
-    names.iter().map(|g| by_name(g).ok_or_else(|| SimError::Command(format!("no garment `{g}` in the catalogue")))).collect()
+    names
+        .iter()
+        .map(|g| by_name(g).ok_or_else(|| SimError::Command(format!("no garment `{g}` in the catalogue"))))
+        .collect()
 }
 
 /// Runs the subcommand; bad input exits 1 with one line.
