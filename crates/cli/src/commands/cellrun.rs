@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use dora_node_api::Parameter;
-use garmentflow_nodes::lockstep::{Dataflow, Lockstep, Sent};
+use garmentflow_nodes::lockstep::{Dataflow, Lockstep, NodeSpec, Sent};
 use garmentflow_nodes::message::string;
 use garmentflow_nodes::Stage;
 
@@ -98,6 +98,16 @@ impl CellRun {
     }
 }
 
+/// Sets `key` in `node`'s env, refusing a node whose args give the same setting as a flag (flags
+/// win over env, so the override would be lost).
+fn override_env(node: &mut NodeSpec, key: &str, value: String, file: &str) -> eyre::Result<()> {
+    if let Some(flag) = flag_of_env(key).filter(|f| gives_flag(node, f)) {
+        eyre::bail!("{file}: node `{}` sets {flag} in its args; change it there", node.id);
+    }
+    node.env.insert(key.into(), value);
+    Ok(())
+}
+
 /// Points every node that reads a region profile at `profile` (resolved against the working
 /// directory, as a command-line path is, not the dataflow's folder).
 fn override_profile(flow: &mut Dataflow, profile: &std::path::Path, file: &str) -> eyre::Result<()> {
@@ -108,10 +118,7 @@ fn override_profile(flow: &mut Dataflow, profile: &std::path::Path, file: &str) 
     let key = "GARMENTFLOW_PROFILE";
     let mut any = false;
     for n in flow.nodes.iter_mut().filter(|n| n.env.contains_key(key)) {
-        if let Some(flag) = flag_of_env(key).filter(|f| gives_flag(n, f)) {
-            eyre::bail!("{file}: node `{}` sets {flag} in its args; change it there", n.id);
-        }
-        n.env.insert(key.into(), absolute.display().to_string());
+        override_env(n, key, absolute.display().to_string(), file)?;
         any = true;
     }
     if !any {
@@ -149,11 +156,7 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
     ];
     for (key, value) in overrides {
         if let Some(v) = value {
-            // Flags in the node's args win over its env, so an override there would be lost.
-            if let Some(flag) = flag_of_env(key).filter(|f| gives_flag(sim, f)) {
-                eyre::bail!("{file}: node `{}` sets {flag} in its args; change it there", sim.id);
-            }
-            sim.env.insert(key.into(), v);
+            override_env(sim, key, v, &file)?;
         }
     }
     if let Some(profile) = &plan.profile {
