@@ -178,6 +178,10 @@ fn inverse_h(m: &Matrix4<f64>) -> Matrix4<f64> {
 }
 
 pub(crate) fn to_isometry(m: &Matrix4<f64>) -> Isometry3<f64> {
-    let r = Rotation3::from_matrix(&m.fixed_view::<3, 3>(0, 0).into_owned());
-    Isometry3::from_parts(Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]), UnitQuaternion::from_rotation_matrix(&r))
+    // A product of DH transforms is a rotation up to rounding, so it is read directly (Shepperd's
+    // method) and renormalised. `Rotation3::from_matrix` fits one iteratively from the identity
+    // and stalls at half turns: the tool pointing straight down came back unrotated.
+    let r = Rotation3::from_matrix_unchecked(m.fixed_view::<3, 3>(0, 0).into_owned());
+    let q = UnitQuaternion::new_normalize(*UnitQuaternion::from_rotation_matrix(&r).quaternion());
+    Isometry3::from_parts(Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]), q)
 }

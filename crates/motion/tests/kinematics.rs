@@ -85,3 +85,32 @@ fn joint_limits_exclude_solutions() {
     window[0] = (q[0] + 0.05, q[0] + 0.06);
     assert!(m.nearest(&target, &q, &window).is_none());
 }
+
+#[test]
+fn forward_kinematics_keeps_half_turn_orientations() {
+    // The tool pointing straight down is a half turn from the base frame; a rotation fitted
+    // iteratively from the identity stalls there (the forward pose once came back unrotated, its
+    // fingertips 0.3 m off). The pose of the executive's lift in the simulated cell, and yaws.
+    let m = UrModel::UR5;
+    let lifted: Joints = [
+        2.8477424874093877,
+        -1.88714717101575,
+        1.5106113930703584,
+        -1.1942605488495053,
+        -FRAC_PI_2,
+        1.1620491089252463,
+    ];
+    let down = m.forward(&lifted);
+    assert!((down.rotation * Vector3::z()).z < -0.999, "{down:?}");
+    for yaw in [0.0, 0.3, FRAC_PI_2, PI, -2.0] {
+        let rot = nalgebra::UnitQuaternion::from_euler_angles(0.0, 0.0, yaw)
+            * nalgebra::UnitQuaternion::from_euler_angles(PI, 0.0, 0.0);
+        let target = Isometry3::from_parts(Vector3::new(0.35, 0.01, 0.4).into(), rot);
+        let solutions = m.inverse(&target, 0.0);
+        assert!(!solutions.is_empty(), "yaw {yaw}");
+        for s in &solutions {
+            let (dp, dr) = pose_error(&m.forward(s), &target);
+            assert!(dp < 1e-9 && dr < 1e-9, "yaw {yaw}: FK(IK) off by {dp} m, {dr} rad for {s:?}");
+        }
+    }
+}

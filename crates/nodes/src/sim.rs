@@ -22,12 +22,14 @@
 //! | `gripper_state` | as the gripper node's `state` | |
 //! | `outcome` | UInt8, empty | `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung` |
 //!
-//! Changes of the outcome are logged; `GARMENTFLOW_SIM_TRACE=1` also logs the tool position and
-//! the full grasp and hang outcomes once per simulated second.
+//! Changes of the outcome are logged; `GARMENTFLOW_SIM_TRACE=1` also logs every accepted motion
+//! (waypoints, duration, joint steps) and, once per simulated second, the tool position and the
+//! full grasp and hang outcomes.
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_config::hardware::RobotSettings;
-use garmentflow_executive::Command;
+use garmentflow_executive::{Command, MotionCommand};
+use garmentflow_motion::ur::max_step;
 use garmentflow_sim::render::render;
 use garmentflow_sim::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
@@ -120,6 +122,9 @@ impl SimNode {
                     return Err(format!("command {} refused: {reason}", m.id));
                 }
                 self.cell.command_arm(m.id, &m.waypoints, m.duration).map_err(|e| e.to_string())?;
+                if self.trace {
+                    eprintln!("sim trace: {}", describe_motion(&m));
+                }
                 self.refused = None;
                 Ok(())
             }
@@ -210,4 +215,20 @@ impl Stage for SimNode {
         }
         Ok(())
     }
+}
+
+/// One line on a motion command: enough to tell a slow path (a long duration for few radians)
+/// from a wrong one.
+fn describe_motion(m: &MotionCommand) -> String {
+    let steps: Vec<f64> = m.waypoints.windows(2).map(|w| max_step(&w[0], &w[1])).collect();
+    format!(
+        "motion {} {:?}: {} waypoints in {:.2} s, largest joint step {:.3} rad, total {:.3} rad, to {:.3?}",
+        m.id,
+        m.kind,
+        m.waypoints.len(),
+        m.duration,
+        steps.iter().copied().fold(0.0, f64::max),
+        steps.iter().sum::<f64>(),
+        m.waypoints.last().unwrap_or(&[0.0; 6]),
+    )
 }
