@@ -32,7 +32,9 @@ nodes:
     restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
     max_restarts: 5
     env: &cell
-      GARMENTFLOW_PROFILE: config/regions/collar.yaml
+      # The learned U-Net, trained on this cell's frames, segments the collar from depth alone
+      # (models/README.md); config/regions/collar.yaml thresholds the painted collar instead.
+      GARMENTFLOW_PROFILE: config/regions/collar-learned.yaml
       GARMENTFLOW_CAMERA: config/camera.yaml
     inputs:
       image: {source: sim/image, queue_size: 1}

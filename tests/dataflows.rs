@@ -90,11 +90,14 @@ fn replay_dataflow_equals_the_hardware_one_but_for_the_camera() {
 }
 
 /// The hardware nodes the sim node stands in for, and where their outputs went.
-const SIMULATED: [(&str, &str); 4] = [
+const SIMULATED: [(&str, &str); 5] = [
     ("camera/image", "sim/image"),
     ("camera/depth", "sim/depth"),
     ("robot/state", "sim/robot_state"),
     ("gripper/state", "sim/gripper_state"),
+    // The simulated cell perceives with the shipped model, trained on its own frames; a hardware
+    // cell starts from the painted collar (HSV) until its own recordings have trained one.
+    ("config/regions/collar.yaml", "config/regions/collar-learned.yaml"),
 ];
 
 #[test]

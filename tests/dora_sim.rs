@@ -1,5 +1,7 @@
 //! The whole of `dataflow.sim.yml` under the real dora CLI: the simulated cell (a folded shirt),
-//! the real perception (HSV on the rendered blue collar), the behaviour tree and MuJoCo physics.
+//! the real perception (here HSV on the rendered blue collar, whose run is the same on every
+//! machine; the file's learned segmenter is `tests/lockstep.rs`'s), the behaviour tree and
+//! MuJoCo physics.
 //! The tree must run through the grasp, the lift-check and the hang and succeed, and the physics
 //! must agree that the collar was grasped and lifted 0.4 m, and the visual log must hold the run.
 
@@ -26,7 +28,9 @@ fn dataflow(dir: &Path) -> PathBuf {
         if let Some(env) = m.get_mut("env").and_then(Value::as_mapping_mut) {
             for (key, value) in env.iter_mut() {
                 let rel = value.as_str().unwrap_or_default();
-                if key.as_str().is_some_and(|k| k != "GARMENTFLOW_SCENARIO") && rel.starts_with("config/") {
+                if key.as_str() == Some("GARMENTFLOW_PROFILE") {
+                    *value = root.join("config/regions/collar.yaml").display().to_string().into();
+                } else if key.as_str().is_some_and(|k| k != "GARMENTFLOW_SCENARIO") && rel.starts_with("config/") {
                     *value = root.join(rel).display().to_string().into();
                 }
             }

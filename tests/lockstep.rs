@@ -36,7 +36,20 @@ fn the_simulated_cell_runs_the_same_every_time() {
     // variable in this process's environment that the dataflow's own env must win over.
     let elsewhere = temp("elsewhere");
     let flow = repo().join("dataflow.sim.yml");
-    let args = ["sim", "run", "--dataflow", flow.to_str().unwrap(), "--without", "viz", "--seconds", "10"];
+    // HSV on the painted collar: its perception is the same on every machine to the pixel.
+    let hsv = repo().join("config/regions/collar.yaml");
+    let args = [
+        "sim",
+        "run",
+        "--dataflow",
+        flow.to_str().unwrap(),
+        "--profile",
+        hsv.to_str().unwrap(),
+        "--without",
+        "viz",
+        "--seconds",
+        "10",
+    ];
     let first = garmentflow_in(&repo(), &args).output().unwrap();
     let second = garmentflow_in(&elsewhere, &args).env("GARMENTFLOW_GARMENT", "D2").output().unwrap();
     let (out, err) = text(&first);
@@ -56,6 +69,7 @@ fn the_simulated_cell_runs_the_same_every_time() {
 fn a_hanging_trial_reports_the_whole_task() {
     let json = temp("hanging").join("trials.json");
     let args = ["eval", "hanging", "--garments", "TS", "--configs", "fd", "--seconds", "40", "--settle", "5"];
+    let args = [&args[..], &["--profile", "config/regions/collar.yaml"]].concat();
     let out = garmentflow_in(&repo(), &args).args(["--json", json.to_str().unwrap()]).output().unwrap();
     let (stdout, err) = text(&out);
     assert!(out.status.success(), "{err}");
@@ -124,4 +138,18 @@ fn bad_dataflows_and_choices_are_refused_with_the_file_and_the_reason() {
     let out = garmentflow_in(&repo(), &["eval", "hanging", "--garments", "XX"]).output().unwrap();
     assert!(!out.status.success() && text(&out).1.contains("no garment `XX` in the catalogue"), "{:?}", text(&out));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_cell_perceives_with_the_learned_segmenter_from_depth_alone() {
+    // The dataflow's own profile: the shipped U-Net, whose segmenter node sees only the depth
+    // image. The tree's grasp must still take the folded shirt by its collar, by the physics'
+    // own account (on this scene at its second attempt). Needs ORT_DYLIB_PATH (`./run test`).
+    let args = ["sim", "run", "--without", "viz", "--seconds", "25"];
+    let out = garmentflow_in(&repo(), &args).output().unwrap();
+    let (stdout, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("[Lift] attempt"), "{err}");
+    assert!(err.contains("lifted: grasp succeeded"), "the collar was never lifted\n{err}");
+    assert!(stdout.starts_with("grasped"), "{stdout}");
 }
