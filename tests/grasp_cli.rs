@@ -163,3 +163,73 @@ fn bad_inputs_exit_1_naming_the_file() {
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("nearest"));
 }
+
+/// `garmentflow grasp` with `args` after `grasp` (no mask unless given).
+fn grasp_with(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_garmentflow")).arg("grasp").args(args).output().unwrap()
+}
+
+fn repo_file(rel: &str) -> String {
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
+        .join("../..")
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+fn position(j: &serde_json::Value) -> [f64; 3] {
+    let p = j["grasp"]["position"].as_array().unwrap();
+    [0, 1, 2].map(|k| p[k].as_f64().unwrap())
+}
+
+#[test]
+fn the_learned_models_perceive_a_simulated_frame_from_its_depth() {
+    // A frame of the simulated cell (the folded TS) and its HSV label; the shipped models on the
+    // depth alone. Needs ORT_DYLIB_PATH (`./run test` sets it).
+    let (depth, mask) = (repo_file("tests/data/sim-seen-fd/depth.png"), repo_file("tests/data/sim-seen-fd/mask.png"));
+    let (camera, model) = (repo_file("config/camera.yaml"), repo_file("models/collar-mobilenetv2-240x320.onnx"));
+    let point_model = repo_file("models/collar-point-mobilenetv2-240x320.onnx");
+    let common = ["--depth", depth.as_str(), "--camera", camera.as_str()];
+    let run = |extra: &[&str]| {
+        let out = grasp_with(&[&common[..], extra].concat());
+        assert!(out.status.success(), "{extra:?}: {}", stderr(&out));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    // The U-Net's region gives a grasp on the collar: within 6 cm of the labelled mask's, on the
+    // table's cloth (a few millimetres to a few centimetres up).
+    let labelled = position(&run(&["--mask", &mask]));
+    let learned = run(&["--model", &model]);
+    let p = position(&learned);
+    let off = (0..3).map(|k| (p[k] - labelled[k]).powi(2)).sum::<f64>().sqrt();
+    assert!(off < 0.06, "learned {p:?} vs labelled {labelled:?}: {off} m");
+    assert!((0.0..0.05).contains(&p[2]), "{p:?}");
+    assert!(learned["cluster_pixels"].as_u64().unwrap() > 1000, "{learned}");
+
+    // The Predicted-Point baselines: the same point, B1 straight down, B2 along the patch's PCA.
+    let b1 = run(&["--strategy", "predicted-point", "--point-model", &point_model]);
+    let b2 = run(&["--strategy", "predicted-point-o", "--point-model", &point_model]);
+    assert_eq!(
+        (b1["strategy"].as_str(), b2["strategy"].as_str()),
+        (Some("predicted-point"), Some("predicted-point-o"))
+    );
+    assert_eq!(b1["depth_px"], b2["depth_px"]);
+    assert!(b1["probability"].as_f64().unwrap() >= 0.5, "{b1}");
+    let approach = |j: &serde_json::Value| j["grasp"]["approach"][2].as_f64().unwrap();
+    assert!((approach(&b1) + 1.0).abs() < 1e-9, "B1 approaches straight down: {b1}");
+    assert!(approach(&b2) > -1.0 + 1e-6 && approach(&b2) < -0.7, "B2 follows the cloth: {b2}");
+    let off = (0..3).map(|k| (position(&b1)[k] - labelled[k]).powi(2)).sum::<f64>().sqrt();
+    assert!(off < 0.06, "the predicted point {:?} vs the labelled grasp {labelled:?}", position(&b1));
+
+    // What is missing or wrong is named, with exit 1.
+    let fails = |extra: &[&str], needle: &str| {
+        let out = grasp_with(&[&common[..], extra].concat());
+        let e = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{extra:?}: {e}");
+        assert!(e.contains(needle), "'{needle}' missing from: {e}");
+    };
+    fails(&[], "needs the region: --mask or --model");
+    fails(&["--strategy", "predicted-point"], "needs --point-model");
+    fails(&["--model", "nowhere.onnx"], "nowhere.json");
+    // A segmenter is not a point model: the sidecar's format says so.
+    fails(&["--strategy", "predicted-point-o", "--point-model", &model], "collar-mobilenetv2-240x320");
+}

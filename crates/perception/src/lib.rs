@@ -12,3 +12,6 @@ mod strategy;
 pub use pipeline::{centre_of, CloudStage, GraspEstimate, GraspParams, NoGrasp, Stages};
 pub use point::{PointGrasp, PointOrientation};
 pub use strategy::{splitmix64, Strategy};
+
+/// The pose every strategy ends in (the pose operator's), re-exported for the estimates' users.
+pub use garmentflow_pose::GraspPose;

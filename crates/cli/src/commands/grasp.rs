@@ -1,5 +1,9 @@
 //! `garmentflow grasp`: the perception pipeline on one frame, printed as one JSON object.
 //!
+//! The region comes from a mask file (`--mask`) or from the learned U-Net run on the depth image
+//! (`--model`); the Predicted-Point baselines (`--strategy predicted-point|predicted-point-o`)
+//! take the point model's prediction (`--point-model`) instead of a region.
+//!
 //! Exit status: 0 with the JSON on stdout; 2 with `error: <reason>` when the scene allows no grasp;
 //! 1 with `error: <file>: <problem>` when an input cannot be read or does not fit the others.
 
@@ -9,8 +13,11 @@ use std::process::ExitCode;
 
 use clap::Args;
 use garmentflow_camera::load_depth_frame;
-use garmentflow_perception::{GraspEstimate, GraspParams, Strategy};
+use garmentflow_perception::{GraspEstimate, GraspParams, GraspPose, PointGrasp, PointOrientation, Strategy};
+use garmentflow_segmenter::onnx::OnnxSegmenter;
+use garmentflow_segmenter::point::{OnnxPointModel, PredictedPoint};
 use garmentflow_segmenter::{MaskFile, Segmenter};
+use garmentflow_types::Mask;
 use serde::Serialize;
 
 /// Arguments of `garmentflow grasp`.
@@ -20,47 +27,86 @@ pub struct GraspArgs {
     #[arg(long, value_name = "D.png")]
     depth: PathBuf,
     /// Region mask PNG: 8-bit, nonzero = region.
-    #[arg(long, value_name = "M.png")]
-    mask: PathBuf,
+    #[arg(long, value_name = "M.png", conflicts_with = "model")]
+    mask: Option<PathBuf>,
+    /// Segment the region from the depth with this U-Net (`.onnx`, its `.json` sidecar beside it;
+    /// needs ORT_DYLIB_PATH) instead of reading a mask.
+    #[arg(long, value_name = "U.onnx")]
+    model: Option<PathBuf>,
+    /// The Predicted-Point baselines' point model (`.onnx` and sidecar), for their strategies.
+    #[arg(long, value_name = "P.onnx")]
+    point_model: Option<PathBuf>,
     /// Camera YAML (ROS calibration format, plus depth_scale and extrinsics).
     #[arg(long, value_name = "C.yaml")]
     camera: PathBuf,
-    /// Grasp strategy: ours, only-centering, only-surface-variation or centroid.
+    /// Grasp strategy: ours, only-centering, only-surface-variation, centroid, or the baselines
+    /// predicted-point (top-down) and predicted-point-o (PCA orientation).
     #[arg(long, default_value = "ours", value_parser = parse_strategy_name)]
     strategy: String,
     /// Seed for the only-centering draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// ONNX Runtime intra-op threads for `--model` and `--point-model`.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
     /// Add intermediate values under "debug".
     #[arg(long)]
     debug: bool,
 }
 
 fn parse_strategy_name(s: &str) -> Result<String, String> {
+    if PointOrientation::from_name(s).is_some() {
+        return Ok(s.to_string());
+    }
     s.parse::<Strategy>().map(|_| s.to_string())
 }
 
 /// Runs the command and maps the outcome to the exit status contract.
 pub fn run(args: &GraspArgs) -> ExitCode {
-    let strategy = Strategy::from_name(&args.strategy, args.seed).expect("validated by the argument parser");
     let frame = match load_depth_frame(&args.depth, &args.camera) {
         Ok(frame) => frame,
         Err(e) => return fail(1, &e.to_string()),
     };
-    let mask = match MaskFile::new(&args.mask).segment(&frame.depth) {
-        Ok(mask) => mask,
-        Err(e) => return fail(1, &e.to_string()),
-    };
-    match GraspEstimate::compute(&frame.depth, &mask, &frame.camera, strategy, &GraspParams::default()) {
-        Ok(estimate) => {
-            let json = serde_json::to_string(&GraspReport::new(&estimate, args.debug)).expect("plain data serialises");
-            let mut out = std::io::stdout().lock();
-            if writeln!(out, "{json}").and_then(|_| out.flush()).is_err() {
-                return ExitCode::from(1);
-            }
-            ExitCode::SUCCESS
+    let report = if let Some(orientation) = PointOrientation::from_name(&args.strategy) {
+        let Some(path) = &args.point_model else {
+            return fail(1, &format!("--strategy {} needs --point-model", args.strategy));
+        };
+        let predicted = match OnnxPointModel::open(path, args.threads).and_then(|mut m| m.predict(&frame.depth)) {
+            Ok(Some(p)) => p,
+            Ok(None) => return fail(2, &format!("{}: the point model found no tag", path.display())),
+            Err(e) => return fail(1, &e.to_string()),
+        };
+        match PointGrasp::compute(&frame.depth, &frame.camera, predicted.pixel, orientation, &GraspParams::default()) {
+            Ok(g) => serde_json::to_string(&PointReport::new(&args.strategy, &predicted, &g)),
+            Err(reason) => return fail(2, &reason.to_string()),
         }
-        Err(reason) => fail(2, &reason.to_string()),
+    } else {
+        let strategy = Strategy::from_name(&args.strategy, args.seed).expect("validated by the argument parser");
+        let mask = match region_mask(args, &frame.depth) {
+            Ok(mask) => mask,
+            Err(e) => return fail(1, &e),
+        };
+        match GraspEstimate::compute(&frame.depth, &mask, &frame.camera, strategy, &GraspParams::default()) {
+            Ok(estimate) => serde_json::to_string(&GraspReport::new(&estimate, args.debug)),
+            Err(reason) => return fail(2, &reason.to_string()),
+        }
+    };
+    let json = report.expect("plain data serialises");
+    let mut out = std::io::stdout().lock();
+    if writeln!(out, "{json}").and_then(|_| out.flush()).is_err() {
+        return ExitCode::from(1);
+    }
+    ExitCode::SUCCESS
+}
+
+/// The region: the mask file, or the U-Net's segmentation of the depth.
+fn region_mask(args: &GraspArgs, depth: &garmentflow_types::DepthImage) -> Result<Mask, String> {
+    match (&args.mask, &args.model) {
+        (Some(mask), _) => MaskFile::new(mask).segment(depth).map_err(|e| e.to_string()),
+        (None, Some(model)) => {
+            OnnxSegmenter::open(model, args.threads).and_then(|mut m| m.segment(depth)).map_err(|e| e.to_string())
+        }
+        (None, None) => Err(format!("--strategy {} needs the region: --mask or --model", args.strategy)),
     }
 }
 
@@ -80,6 +126,30 @@ struct GraspReport {
     pre_grasp: PoseJson,
     #[serde(skip_serializing_if = "Option::is_none")]
     debug: Option<DebugJson>,
+}
+
+/// The JSON document of a Predicted-Point grasp.
+#[derive(Serialize)]
+struct PointReport {
+    strategy: String,
+    predicted_px: [f64; 2],
+    probability: f64,
+    depth_px: [u32; 2],
+    grasp: GraspJson,
+    pre_grasp: PoseJson,
+}
+
+impl PointReport {
+    fn new(strategy: &str, p: &PredictedPoint, g: &PointGrasp) -> Self {
+        Self {
+            strategy: strategy.to_string(),
+            predicted_px: [p.u, p.v],
+            probability: p.probability,
+            depth_px: [g.depth_px.u, g.depth_px.v],
+            grasp: GraspJson::new(&g.pose, g.chosen.surface_variation),
+            pre_grasp: PoseJson::new(&g.pose),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -117,6 +187,25 @@ fn arr(p: &garmentflow_types::Point3) -> [f64; 3] {
     [p.x, p.y, p.z]
 }
 
+impl GraspJson {
+    fn new(pose: &GraspPose, surface_variation: f64) -> Self {
+        Self {
+            position_camera: arr(&pose.position_camera),
+            position: arr(&pose.grasp.translation),
+            rotation_xyzw: pose.rotation_xyzw(),
+            approach: arr(&pose.approach),
+            closing: arr(&pose.closing),
+            surface_variation,
+        }
+    }
+}
+
+impl PoseJson {
+    fn new(pose: &GraspPose) -> Self {
+        Self { position: arr(&pose.pre_grasp.translation), rotation_xyzw: pose.pre_grasp.rotation_xyzw() }
+    }
+}
+
 impl GraspReport {
     fn new(e: &GraspEstimate, debug: bool) -> Self {
         let s = &e.stages;
@@ -126,18 +215,8 @@ impl GraspReport {
             cluster_pixels: s.cluster_pixels,
             skeleton_pixels: s.skeleton.count(),
             center_px: [s.centre_px.u, s.centre_px.v],
-            grasp: GraspJson {
-                position_camera: arr(&pose.position_camera),
-                position: arr(&pose.grasp.translation),
-                rotation_xyzw: pose.rotation_xyzw(),
-                approach: arr(&pose.approach),
-                closing: arr(&pose.closing),
-                surface_variation: e.chosen.surface_variation,
-            },
-            pre_grasp: PoseJson {
-                position: arr(&pose.pre_grasp.translation),
-                rotation_xyzw: pose.pre_grasp.rotation_xyzw(),
-            },
+            grasp: GraspJson::new(pose, e.chosen.surface_variation),
+            pre_grasp: PoseJson::new(pose),
             debug: debug.then(|| DebugJson {
                 clusters: s.clusters,
                 region_pixels: s.region.count(),
