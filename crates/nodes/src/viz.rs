@@ -75,7 +75,7 @@ impl VizNode {
         if id != self.current {
             self.frames += 1;
             self.log.at_frame(integer(meta, message::TIMESTAMP).unwrap_or(0));
-            if (self.frames - 1) % self.image_every == 0 {
+            if (self.frames - 1).is_multiple_of(self.image_every) {
                 self.logged_frames.push_back(id.clone());
                 if self.logged_frames.len() > REMEMBERED {
                     self.logged_frames.pop_front();
