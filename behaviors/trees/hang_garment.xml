@@ -59,11 +59,13 @@
 
   <BehaviorTree ID="Hang">
     <Sequence>
-      <MoveJoint name="ToWaypoint" target="{waypoint}" speed="{joint_speed}"/>
+      <Translate name="OverHookPose" pose="{hook}" z="{hook_clearance}" out="{over_hook}"/>
+      <!-- The carry line runs near the top of the arm's reach: arrive in the configuration
+           from which the line over the rod can be driven. -->
+      <MoveJointBeforeLine name="ToWaypoint" target="{waypoint}" line_to="{over_hook}" speed="{joint_speed}"/>
       <!-- The garment swings after the carry: let it hang still in front of the peg, so that
            the rod catches it squarely when it is carried across. -->
       <Sleep name="LetItSettle" msec="1000"/>
-      <Translate name="OverHookPose" pose="{hook}" z="{hook_clearance}" out="{over_hook}"/>
       <MoveLinear name="OverHook" target="{over_hook}" speed="{carry_speed}"/>
       <MoveLinear name="OntoHook" target="{hook}" speed="{carry_speed}"/>
       <OpenGripper name="Release"/>
@@ -105,6 +107,12 @@
     </Condition>
     <Action ID="MoveJoint">
       <input_port name="target" type="Pose">tool pose to reach</input_port>
+      <input_port name="speed" type="double">joint speed, rad/s</input_port>
+      <input_port name="timeout_ms" type="unsigned int" default="{motion_timeout_ms}">longest the move may take</input_port>
+    </Action>
+    <Action ID="MoveJointBeforeLine">
+      <input_port name="target" type="Pose">tool pose to reach</input_port>
+      <input_port name="line_to" type="Pose">the pose a straight line goes to next: reach the target in a configuration it can start from</input_port>
       <input_port name="speed" type="double">joint speed, rad/s</input_port>
       <input_port name="timeout_ms" type="unsigned int" default="{motion_timeout_ms}">longest the move may take</input_port>
     </Action>

@@ -89,6 +89,20 @@ pub fn registry() -> Registry<Cell> {
         || Motion::new(Goal::JointToPose),
     );
     r.register(
+        "MoveJointBeforeLine",
+        LeafKind::Action,
+        vec![
+            pose_in("target", "tool pose to reach"),
+            pose_in(
+                "line_to",
+                "the pose a straight line goes to next: reach the target in a configuration it can start from",
+            ),
+            PortSpec::input::<f64>("speed", "joint speed, rad/s"),
+            timeout(),
+        ],
+        || Motion::new(Goal::JointBeforeLine),
+    );
+    r.register(
         "MoveLinear",
         LeafKind::Action,
         vec![pose_in("target", "tool pose to reach"), PortSpec::input::<f64>("speed", "tool speed, m/s"), timeout()],
@@ -239,7 +253,7 @@ impl Leaf<Cell> for SymmetricGrasp {
         };
         let turned = pose * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
         let cost = |p: &Isometry3<f64>| {
-            joint_path_to(ctx.world, p, &start).map(|path| joint_cost(path.last().unwrap_or(&start), &start))
+            joint_path_to(ctx.world, p, &start, None).map(|path| joint_cost(path.last().unwrap_or(&start), &start))
         };
         let chosen = match (cost(&pose), cost(&turned)) {
             (Ok(a), Ok(b)) if b < a => turned,
@@ -282,24 +296,46 @@ enum Goal {
     Joints,
     /// `target`, in joint space, through the IK solution nearest the current joints.
     JointToPose,
+    /// `target`, in joint space, through the nearest IK solution from which a straight line to
+    /// `line_to` needs no branch change (an arm that arrives with its elbow nearly straight
+    /// cannot carry on along a line that straightens it further).
+    JointBeforeLine,
     /// `target`, along a straight tool line.
     Line,
 }
 
 /// The joint-space path to the IK solution nearest `start` whose whole interpolated path stays
 /// inside the envelope; the error names why the nearest solution cannot be used.
-fn joint_path_to(cell: &Cell, tool: &Isometry3<f64>, start: &Joints) -> Result<Vec<Joints>, String> {
-    let (model, envelope) = (&cell.config.model, &cell.config.envelope);
+fn joint_path_to(
+    cell: &Cell,
+    tool: &Isometry3<f64>,
+    start: &Joints,
+    line_to: Option<&Isometry3<f64>>,
+) -> Result<Vec<Joints>, String> {
+    let (model, envelope, c) = (&cell.config.model, &cell.config.envelope, &cell.config);
     let solutions = model.ranked(&cell.flange_for(tool), start, &envelope.joint_limits);
     let mut first_refusal = None;
+    let mut without_line = None;
     for q in solutions {
         let path = joint_interpolation(start, &q, JOINT_SAMPLE);
         match path.iter().try_for_each(|w| envelope.check_joints(model, w)) {
-            Ok(()) => return Ok(path),
+            Ok(()) => {
+                let line_fits = line_to.is_none_or(|goal| {
+                    straight_line(model, envelope, &q, &cell.flange_for(goal), c.line_step, c.max_joint_jump).is_ok()
+                });
+                if line_fits {
+                    return Ok(path);
+                }
+                without_line.get_or_insert(path);
+            }
             Err(r) => {
                 first_refusal.get_or_insert(r);
             }
         }
+    }
+    // No configuration starts the line: the nearest one, and the line's own check says why.
+    if let Some(path) = without_line {
+        return Ok(path);
     }
     let t = tool.translation.vector;
     Err(match first_refusal {
@@ -341,9 +377,13 @@ impl Motion {
                     v.try_into().map_err(|v: Vec<f64>| format!("joints: 6 angles needed, {} given", v.len()))?;
                 Ok(joint_goal(q))
             }
-            Goal::JointToPose => {
+            Goal::JointToPose | Goal::JointBeforeLine => {
                 let Target(tool) = ctx.input::<Target>("target").map_err(|e| e.to_string())?;
-                let path = joint_path_to(cell, &tool, start)?;
+                let line_to = match self.goal {
+                    Goal::JointBeforeLine => Some(ctx.input::<Target>("line_to").map_err(|e| e.to_string())?.0),
+                    _ => None,
+                };
+                let path = joint_path_to(cell, &tool, start, line_to.as_ref())?;
                 let duration = path_duration(model, envelope, &path, speed, envelope.max_linear_speed);
                 Ok((MoveKind::Joint, path, duration))
             }

@@ -438,3 +438,45 @@ fn halting_while_the_gripper_moves_stops_the_arm_too() {
     exec.halt(now);
     assert_eq!(exec.cell.take_commands(), [Command::Stop]);
 }
+
+#[test]
+fn the_carry_arrives_in_a_configuration_that_can_drive_the_line_over_the_rod() {
+    // Where the simulated cell's lift ended for the folded P2 polo, the joint solution at the
+    // waypoint nearest the arm has the elbow nearly straight, and the line over the rod from
+    // there needs a 2.4 rad branch jump. The tree's own three steps from those joints: a plain
+    // joint move is refused at the line, the line-aware one gets over the rod.
+    let lifted: Joints = [2.368, -2.125, 1.620, -1.066, -1.571, 0.805];
+    let dir = std::env::temp_dir().join(format!("gf-carry-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let carry = |to_waypoint: &str| {
+        let xml = format!(
+            r#"<root BTCPP_format="4"><BehaviorTree ID="Carry"><Sequence>
+              <Translate name="OverHookPose" pose="{{hook}}" z="{{hook_clearance}}" out="{{over_hook}}"/>
+              {to_waypoint}
+              <MoveLinear name="OverHook" target="{{over_hook}}" speed="{{carry_speed}}"/>
+            </Sequence></BehaviorTree></root>"#
+        );
+        let tree = dir.join("carry.xml");
+        std::fs::write(&tree, xml).unwrap();
+        let mut config = config();
+        config.tree = tree;
+        let mut exec = Executive::new(config.clone()).unwrap();
+        let mut cell = ScriptedCell::new(&config, None, 0);
+        cell.joints = lifted;
+        let r = run(&mut exec, &mut cell, 2_000);
+        assert_all_inside(&exec, &cell);
+        r
+    };
+    let plain = carry(r#"<MoveJoint name="ToWaypoint" target="{waypoint}" speed="{joint_speed}"/>"#);
+    assert_eq!(plain.phase, Phase::Failed);
+    assert!(
+        plain.failures.iter().any(|f| f.starts_with("OverHook: refused: the straight line needs a joint jump")),
+        "{:?}",
+        plain.failures
+    );
+    let aware = carry(
+        r#"<MoveJointBeforeLine name="ToWaypoint" target="{waypoint}" line_to="{over_hook}" speed="{joint_speed}"/>"#,
+    );
+    assert_eq!(aware.phase, Phase::Succeeded, "{:?}", aware.failures);
+    let _ = std::fs::remove_dir_all(&dir);
+}
