@@ -312,7 +312,8 @@ fn joint_path_to(
     start: &Joints,
     line_to: Option<&Isometry3<f64>>,
 ) -> Result<Vec<Joints>, String> {
-    let (model, envelope, c) = (&cell.config.model, &cell.config.envelope, &cell.config);
+    let c = &cell.config;
+    let (model, envelope) = (&c.model, &c.envelope);
     let solutions = model.ranked(&cell.flange_for(tool), start, &envelope.joint_limits);
     let mut first_refusal = None;
     let mut without_line = None;

@@ -24,7 +24,8 @@ pub struct CellPlan {
     /// One catalogue garment for the scene.
     pub garment: Option<String>,
     /// A region profile for every node the file gives one (`GARMENTFLOW_PROFILE`), e.g.
-    /// `config/regions/collar-learned.yaml` to perceive with the learned U-Net.
+    /// `config/regions/collar.yaml` to perceive the painted collar by HSV instead of
+    /// `dataflow.sim.yml`'s learned U-Net.
     pub profile: Option<PathBuf>,
     /// Node ids left out of the run (e.g. `viz`).
     pub without: Vec<String>,

@@ -108,7 +108,7 @@ enum What {
         #[arg(long, default_value_t = 1)]
         first_seed: u64,
         /// A region profile for every node that reads one, instead of the dataflow's (e.g.
-        /// config/regions/collar-learned.yaml: perceive with the learned U-Net).
+        /// config/regions/collar.yaml: HSV on the painted collar, not the learned U-Net).
         #[arg(long)]
         profile: Option<PathBuf>,
         /// Trials simulated at once (one thread each).

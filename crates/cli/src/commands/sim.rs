@@ -61,7 +61,7 @@ enum SimCommand {
         #[arg(long)]
         garment: Option<String>,
         /// A region profile for every node that reads one, instead of the file's (e.g.
-        /// config/regions/collar-learned.yaml: perceive with the learned U-Net).
+        /// config/regions/collar.yaml: HSV on the painted collar, not the learned U-Net).
         #[arg(long)]
         profile: Option<PathBuf>,
         /// Node ids to leave out (e.g. viz).
