@@ -2,6 +2,7 @@
 //! `dataflow.sim.yml`, built as dora would build them, in one thread on the simulated clock, so
 //! that a run is the same every time. `garmentflow sim run` and `garmentflow eval hanging` use it.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -34,6 +35,9 @@ pub struct CellPlan {
     /// Simulated seconds the physics goes on after the tree has ended, before the verdict (a
     /// released garment settles, or slides off the peg).
     pub settle: f64,
+    /// Where to write the run's transcript: every message sent, one JSON line each (see
+    /// [`transcript_line`]); two runs of the same plan give the same file.
+    pub transcript: Option<PathBuf>,
 }
 
 /// What a run came to.
@@ -171,6 +175,19 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
         stage_for(n, &dir).map(Some)
     })?;
     let mut run = CellRun { phase: "waiting".into(), ..CellRun::default() };
+    let mut transcript = match &plan.transcript {
+        Some(path) => Some(std::io::BufWriter::new(
+            std::fs::File::create(path).map_err(|e| eyre::eyre!("{}: {e}", path.display()))?,
+        )),
+        None => None,
+    };
+    let mut observe = |s: &Sent<'_>| {
+        run.observe(s);
+        if let Some(w) = transcript.as_mut() {
+            // A failed write is reported when the file is flushed below.
+            let _ = writeln!(w, "{}", transcript_line(s));
+        }
+    };
     let limit = Duration::from_secs_f64(plan.seconds);
     loop {
         let end = match run.ended_at {
@@ -180,9 +197,35 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
         if cell.now() >= end {
             break;
         }
-        cell.step(&mut |s| run.observe(s))?;
+        cell.step(&mut observe)?;
     }
-    cell.stop(&mut |s| run.observe(s))?;
+    cell.stop(&mut observe)?;
+    if let (Some(w), Some(path)) = (transcript.as_mut(), &plan.transcript) {
+        w.flush().map_err(|e| eyre::eyre!("{}: {e}", path.display()))?;
+    }
     run.sim_time = cell.now().as_secs_f64();
     Ok(run)
+}
+
+/// One message of a lockstep run as a JSON line: the simulated time (ms), the sender and output,
+/// every metadata entry (sorted by key, values in Rust's exact notation) and the data's Arrow
+/// type, length and FNV-1a hash of its bytes. Equal lines mean equal messages.
+pub fn transcript_line(s: &Sent<'_>) -> String {
+    let metadata: std::collections::BTreeMap<&String, String> =
+        s.metadata.iter().map(|(k, v)| (k, format!("{v:?}"))).collect();
+    let array = s.data.as_array().to_data();
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for buffer in array.buffers() {
+        for &b in buffer.as_slice() {
+            hash = (hash ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    serde_json::json!({
+        "t_ms": s.time.as_millis() as u64,
+        "node": s.node,
+        "output": s.output,
+        "metadata": metadata,
+        "data": { "type": s.data.type_name(), "len": s.data.len(), "fnv1a": format!("{hash:016x}") },
+    })
+    .to_string()
 }

@@ -77,6 +77,7 @@ pub fn evaluate(e: &HangingEval) -> Result<Vec<HangTrial>, String> {
             without: vec!["viz".into()],
             seconds: e.seconds,
             settle: e.settle,
+            transcript: None,
         };
         let r = run_cell(&plan).map_err(|err| format!("{err:#}"));
         eprintln!(

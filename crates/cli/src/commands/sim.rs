@@ -73,6 +73,10 @@ enum SimCommand {
         /// Simulated seconds after the tree ends before the verdict.
         #[arg(long, default_value_t = 5.0)]
         settle: f64,
+        /// Write every message of the run to this file, one JSON line each (time, sender,
+        /// output, metadata, the data's type, length and hash): two runs compare with `diff`.
+        #[arg(long)]
+        transcript: Option<PathBuf>,
     },
     /// Print the scene's MuJoCo model (MJCF), e.g. to open it in MuJoCo's `simulate`.
     World(SceneChoice),
@@ -185,7 +189,9 @@ fn copy_camera(layout: &CellLayout, dir: &Path) -> Result<(), Failure> {
 }
 
 fn run_command(args: &SimArgs) -> Result<(), Failure> {
-    if let SimCommand::Run { dataflow, scenario, seed, garment, profile, without, seconds, settle } = &args.command {
+    if let SimCommand::Run { dataflow, scenario, seed, garment, profile, without, seconds, settle, transcript } =
+        &args.command
+    {
         let plan = CellPlan {
             dataflow: dataflow.clone(),
             scenario: scenario.clone(),
@@ -195,6 +201,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             without: without.clone(),
             seconds: *seconds,
             settle: *settle,
+            transcript: transcript.clone(),
         };
         let run = run_cell(&plan).map_err(|e| Failure::Run(format!("{e:#}")))?;
         println!("{}", run.summary());
