@@ -181,7 +181,7 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
         )),
         None => None,
     };
-    let mut observe = |s: &Sent<'_>| {
+    let observe = |run: &mut CellRun, transcript: &mut Option<std::io::BufWriter<std::fs::File>>, s: &Sent<'_>| {
         run.observe(s);
         if let Some(w) = transcript.as_mut() {
             // A failed write is reported when the file is flushed below.
@@ -197,9 +197,9 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
         if cell.now() >= end {
             break;
         }
-        cell.step(&mut observe)?;
+        cell.step(&mut |s| observe(&mut run, &mut transcript, s))?;
     }
-    cell.stop(&mut observe)?;
+    cell.stop(&mut |s| observe(&mut run, &mut transcript, s))?;
     if let (Some(w), Some(path)) = (transcript.as_mut(), &plan.transcript) {
         w.flush().map_err(|e| eyre::eyre!("{}: {e}", path.display()))?;
     }
@@ -213,12 +213,20 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
 pub fn transcript_line(s: &Sent<'_>) -> String {
     let metadata: std::collections::BTreeMap<&String, String> =
         s.metadata.iter().map(|(k, v)| (k, format!("{v:?}"))).collect();
-    let array = s.data.as_array().to_data();
     let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
-    for buffer in array.buffers() {
-        for &b in buffer.as_slice() {
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
             hash = (hash ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
         }
+    };
+    if let Ok(v) = <&[u8]>::try_from(s.data) {
+        eat(v);
+    } else if let Ok(v) = <&[u16]>::try_from(s.data) {
+        v.iter().for_each(|x| eat(&x.to_le_bytes()));
+    } else if let Ok(v) = <&[u32]>::try_from(s.data) {
+        v.iter().for_each(|x| eat(&x.to_le_bytes()));
+    } else if let Ok(v) = <&[f64]>::try_from(s.data) {
+        v.iter().for_each(|x| eat(&x.to_le_bytes()));
     }
     serde_json::json!({
         "t_ms": s.time.as_millis() as u64,
