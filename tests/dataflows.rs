@@ -31,8 +31,9 @@ fn garmentflow_nodes_are_wired_with_their_ports() {
             if name == "record" || name == "replay" {
                 continue; // their ports are whatever the recording holds
             }
-            let (inputs, outputs) =
-                garmentflow_nodes::ports(name).unwrap_or_else(|| panic!("{file}: unknown node {name}"));
+            let decl = garmentflow_nodes::registry::find(name).unwrap_or_else(|e| panic!("{file}: {e}"));
+            let inputs: Vec<&str> = decl.inputs.iter().map(|p| p.name).collect();
+            let outputs: Vec<&str> = decl.outputs.iter().map(|p| p.name).collect();
             let mut declared_in = keys(&node["inputs"]);
             declared_in.sort();
             if name == "viz" {

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use garmentflow_nodes::recording::{read_recording, Recorded};
-use garmentflow_nodes::Payload;
+use garmentflow_nodes::runtime::Payload;
 
 fn repo() -> PathBuf {
     Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
@@ -194,7 +194,7 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     }
     // Every output is stamped when it is sent, so the recording gives each hop's latency.
     for m in &recorded {
-        let Some(dora_node_api::Parameter::Integer(sent)) = m.metadata.get(garmentflow_nodes::SENT_NS) else {
+        let Some(dora_node_api::Parameter::Integer(sent)) = m.metadata.get(garmentflow_nodes::runtime::SENT_NS) else {
             panic!("{} has no sent_ns", m.topic)
         };
         assert!((*sent as u64) <= m.log_time && m.log_time - (*sent as u64) < 5_000_000_000, "{}", m.topic);

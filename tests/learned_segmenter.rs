@@ -155,20 +155,20 @@ fn recordings_to_a_trained_model_used_from_rust() {
         collar.replace("  variant: hsv", &format!("  variant: onnx\n  model: {}\n  threads: 2", model.display()));
     assert_ne!(text, collar);
     std::fs::write(&profile, text).unwrap();
-    let settings = garmentflow_nodes::NodeSettings { profile: Some(profile), ..Default::default() };
-    let mut node = garmentflow_nodes::build_stage("segmenter", &settings).unwrap_or_else(|e| panic!("{e:#}"));
+    let mut node = garmentflow_nodes::registry::stage("segmenter", &["--profile", &profile.to_string_lossy()])
+        .unwrap_or_else(|e| panic!("{e:#}"));
     let mut meta = dora_node_api::MetadataParameters::new();
     for (k, v) in [("width", W as i64), ("height", H as i64)] {
         meta.insert(k.into(), dora_node_api::Parameter::Integer(v));
     }
     meta.insert("encoding".into(), dora_node_api::Parameter::String("mono16".into()));
     meta.insert("frame_id".into(), dora_node_api::Parameter::String("G2__0003".into()));
-    let mut out = garmentflow_nodes::Outbox::default();
+    let mut out = garmentflow_nodes::runtime::Outbox::default();
     use dora_node_api::IntoArrow;
     node.on_input("depth", &meta, &depth.data.to_vec().into_arrow(), &mut out).unwrap();
     let sent: Vec<_> = out.drain().collect();
     assert_eq!(sent.len(), 1);
-    let garmentflow_nodes::Payload::U8(bytes) = &sent[0].2 else { panic!("mono8 mask") };
+    let garmentflow_nodes::runtime::Payload::U8(bytes) = &sent[0].2 else { panic!("mono8 mask") };
     let from_node: Vec<u8> = bytes.iter().map(|&b| (b != 0) as u8).collect();
     assert_eq!(from_node, mask.data, "the node sends the segmenter's mask");
 

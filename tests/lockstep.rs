@@ -153,3 +153,46 @@ fn the_cell_perceives_with_the_learned_segmenter_from_depth_alone() {
     assert!(err.contains("lifted: grasp succeeded"), "the collar was never lifted\n{err}");
     assert!(stdout.starts_with("grasped"), "{stdout}");
 }
+
+#[test]
+fn the_predicted_point_baselines_run_in_the_dataflow() {
+    // dataflow.sim.yml with the segmenter → … → pose chain replaced by the one `predicted-point`
+    // node under the id `pose`: the executive takes its grasp poses as it takes the pose node's.
+    let dir = temp("predicted-point");
+    let sim = std::fs::read_to_string(repo().join("dataflow.sim.yml")).unwrap();
+    let absolute = sim.replace(" config/", &format!(" {}/config/", repo().display()));
+    let doc: serde_yaml::Value = serde_yaml::from_str(&absolute).unwrap();
+    let chain = ["segmenter", "clusterer", "skeletoniser", "surface-variation", "pose", "viz"];
+    let mut nodes: Vec<serde_yaml::Value> = doc["nodes"]
+        .as_sequence()
+        .unwrap()
+        .iter()
+        .filter(|n| !chain.contains(&n["id"].as_str().unwrap()))
+        .cloned()
+        .collect();
+    let model = repo().join("models/collar-point-mobilenetv2-240x320.onnx");
+    for baseline in ["predicted-point", "predicted-point-o"] {
+        let node = format!(
+            "id: pose\npath: {bin}\nargs: node predicted-point --baseline {baseline}\nenv:\n  \
+             GARMENTFLOW_PROFILE: {root}/config/regions/collar-learned.yaml\n  GARMENTFLOW_CAMERA: {root}/config/camera.yaml\n  \
+             GARMENTFLOW_POINT_MODEL: {model}\ninputs:\n  depth: sim/depth\noutputs: [grasp_pose]\n",
+            bin = env!("CARGO_BIN_EXE_garmentflow"),
+            root = repo().display(),
+            model = model.display()
+        );
+        nodes.retain(|n| n["id"].as_str() != Some("pose"));
+        nodes.push(serde_yaml::from_str(&node).unwrap());
+        let mut out = serde_yaml::Mapping::new();
+        out.insert("nodes".into(), serde_yaml::Value::Sequence(nodes.clone()));
+        let flow = dir.join(format!("{baseline}.yml"));
+        std::fs::write(&flow, serde_yaml::to_string(&out).unwrap()).unwrap();
+        let args = ["sim", "run", "--dataflow", flow.to_str().unwrap(), "--seconds", "8"];
+        let run = garmentflow_in(&repo(), &args).output().unwrap();
+        let (stdout, err) = text(&run);
+        assert!(run.status.success(), "{baseline}: {err}");
+        // The tree took a predicted point as its grasp and moved to it.
+        assert!(err.contains("[PreGrasp] attempt 1"), "{baseline}: the tree never moved to a grasp\n{err}");
+        assert!(stdout.contains("tree halted after attempt"), "{baseline}: {stdout}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

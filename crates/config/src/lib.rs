@@ -6,6 +6,7 @@
 //! file and the line.
 
 pub mod hardware;
+pub mod segmenter;
 
 use std::path::{Path, PathBuf};
 

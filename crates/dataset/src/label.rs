@@ -5,9 +5,9 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use garmentflow_camera::read_depth_png;
-use garmentflow_perception::splitmix64;
 use garmentflow_segmenter::{hsv_mask, HsvRange};
 use garmentflow_types::png_io::{read_png, write_gray16, write_gray8, Channels, Samples};
+use garmentflow_types::rng::splitmix64;
 use garmentflow_types::{InputError, TaggedPoint};
 use serde::{Deserialize, Serialize};
 

@@ -2,10 +2,11 @@
 //! commands, every motion passing the safety envelope before it is queued.
 
 use garmentflow_behaviors::PortValue;
+use garmentflow_motion::ur::pose_from_ur;
 use garmentflow_motion::{Joints, UrModel};
 use nalgebra::{Isometry3, Translation3};
 
-use crate::config::{pose_from_ur, ExecutiveConfig};
+use crate::config::ExecutiveConfig;
 
 /// A tool pose (fingertips, robot base frame) as the tree passes it between ports. Literals are
 /// written as UR does: `x;y;z;rx;ry;rz` (metres, rotation vector in radians).

@@ -3,11 +3,12 @@
 
 use std::path::{Path, PathBuf};
 
+use garmentflow_motion::ur::pose_from_ur;
 use garmentflow_motion::{Envelope, Joints, UrModel};
 use garmentflow_types::camera::yaml_error;
 use garmentflow_types::error::yaml_line_of;
 use garmentflow_types::InputError;
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 use serde::Deserialize;
 
 /// The executive's settings, with the files it names already loaded.
@@ -131,21 +132,6 @@ struct RawMotion {
 #[serde(deny_unknown_fields)]
 struct RawPerception {
     max_misses: i64,
-}
-
-/// A pose written as UR does: `[x, y, z, rx, ry, rz]`, metres and a rotation vector (radians).
-pub fn pose_from_ur(p: &[f64; 6]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(p[0], p[1], p[2]),
-        UnitQuaternion::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
-    )
-}
-
-/// The UR form `[x, y, z, rx, ry, rz]` of a pose.
-pub fn pose_to_ur(pose: &Isometry3<f64>) -> [f64; 6] {
-    let t = pose.translation.vector;
-    let r = pose.rotation.scaled_axis();
-    [t.x, t.y, t.z, r.x, r.y, r.z]
 }
 
 impl ExecutiveConfig {

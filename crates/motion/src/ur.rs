@@ -158,6 +158,21 @@ pub fn max_step(a: &Joints, b: &Joints) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
 
+/// A pose written as UR does: `[x, y, z, rx, ry, rz]`, metres and a rotation vector (radians).
+pub fn pose_from_ur(p: &[f64; 6]) -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(p[0], p[1], p[2]),
+        UnitQuaternion::from_scaled_axis(nalgebra::Vector3::new(p[3], p[4], p[5])),
+    )
+}
+
+/// The UR form `[x, y, z, rx, ry, rz]` of a pose.
+pub fn pose_to_ur(pose: &Isometry3<f64>) -> [f64; 6] {
+    let t = pose.translation.vector;
+    let r = pose.rotation.scaled_axis();
+    [t.x, t.y, t.z, r.x, r.y, r.z]
+}
+
 /// An angle in (−π, π].
 pub fn wrap(x: f64) -> f64 {
     let y = (x + PI).rem_euclid(2.0 * PI) - PI;

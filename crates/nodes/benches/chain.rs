@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use dora_node_api::{DoraArray, IntoArrow, MetadataParameters};
-use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
+use garmentflow_nodes::registry;
+use garmentflow_nodes::runtime::{Outbox, Stage};
 
 fn repo() -> PathBuf {
     Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../..")
@@ -29,15 +30,18 @@ fn find<'a>(messages: &'a [Message], output: &str) -> &'a Message {
 
 fn bench(c: &mut Criterion) {
     let scene = repo().join("tests/recordings/scenes");
-    let settings = NodeSettings {
-        profile: Some(repo().join("config/regions/collar.yaml")),
-        camera: Some(scene.join("camera.yaml")),
-        frames: Some(scene.clone()),
-        looping: true,
-        period_ns: 66_000_000,
-        ..Default::default()
+    let text = |p: PathBuf| p.to_string_lossy().into_owned();
+    let (profile, camera, frames) =
+        (text(repo().join("config/regions/collar.yaml")), text(scene.join("camera.yaml")), text(scene.clone()));
+    let stage = |name: &str| {
+        let args: Vec<&str> = match name {
+            "camera" => vec!["--frames", &frames, "--camera", &camera, "--loop"],
+            "segmenter" | "clusterer" => vec!["--profile", &profile],
+            "skeletoniser" => vec![],
+            _ => vec!["--profile", &profile, "--camera", &camera],
+        };
+        registry::stage(name, &args).unwrap()
     };
-    let stage = |name: &str| build_stage(name, &settings).unwrap();
     let (mut camera, mut segmenter, mut clusterer) = (stage("camera"), stage("segmenter"), stage("clusterer"));
     let (mut skeletoniser, mut sv, mut pose) = (stage("skeletoniser"), stage("surface-variation"), stage("pose"));
     let tick: Message = ("tick".into(), MetadataParameters::new(), Vec::<u8>::new().into_arrow());

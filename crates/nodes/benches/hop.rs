@@ -12,7 +12,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use garmentflow_nodes::Payload;
+use garmentflow_nodes::runtime::Payload;
 use iceoryx2::prelude::*;
 
 const WIDTH: usize = 640;

@@ -23,11 +23,11 @@ pub struct TopicLatency {
 }
 
 /// Per-output latencies of the hop from the sending node to the recorder: the receive time
-/// minus the output's `sent_ns` stamp (see [`crate::SENT_NS`]), for every output that has one.
+/// minus the output's `sent_ns` stamp (see [`crate::runtime::SENT_NS`]), for every output that has one.
 pub fn hop_latencies(messages: &[Recorded]) -> Vec<TopicLatency> {
     let mut per_topic: HashMap<&str, Vec<f64>> = HashMap::new();
     for m in messages {
-        if let Some(dora_node_api::Parameter::Integer(sent)) = m.metadata.get(crate::SENT_NS) {
+        if let Some(dora_node_api::Parameter::Integer(sent)) = m.metadata.get(crate::runtime::SENT_NS) {
             let ms = (m.log_time as i128 - *sent as i128) as f64 / 1e6;
             per_topic.entry(&m.topic).or_default().push(ms);
         }
@@ -83,7 +83,7 @@ fn statistics(per_topic: HashMap<&str, Vec<f64>>) -> Vec<TopicLatency> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Payload;
+    use crate::runtime::Payload;
     use dora_node_api::{MetadataParameters, Parameter};
 
     fn msg(topic: &str, frame: &str, t_ms: u64) -> Recorded {
@@ -119,7 +119,7 @@ mod tests {
         let mut m = Vec::new();
         for (k, hop_us) in [300u64, 500, 400].iter().enumerate() {
             let mut r = msg("camera/depth", "f", 10 + k as u64);
-            r.metadata.insert(crate::SENT_NS.into(), Parameter::Integer((r.log_time - hop_us * 1000) as i64));
+            r.metadata.insert(crate::runtime::SENT_NS.into(), Parameter::Integer((r.log_time - hop_us * 1000) as i64));
             m.push(r);
         }
         m.push(msg("pose/grasp_pose", "f", 20)); // recorded before stamps existed: no hop

@@ -1,12 +1,22 @@
-//! Message payloads and metadata keys shared by the nodes.
+//! Every message of the dataflow, encoded and decoded in one place: the senders and the
+//! receivers of a port call the same pair, so a format and its checks are written once. This
+//! file holds the frame-keyed perception messages (depth, image, masks, centre, grasp region,
+//! grasp pose); [`cell`] the acting side's (commands, device states, the tree's status, the
+//! simulated outcome).
 //!
 //! Image metadata uses the key names of dora-hub camera nodes (`width`, `height`, `encoding`,
 //! `focal_length`, `resolution` = principal point, `timestamp` in ns), so that a hub node such
 //! as `dora-pyrealsense` or `dora-rerun` connects without an adapter. garmentflow adds
 //! `frame_id`, `depth_scale` and, where a stage finds no grasp, `no_grasp`.
 
+pub mod cell;
+
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
-use garmentflow_types::{CameraModel, DepthImage, Mask};
+use garmentflow_pose::GraspPose;
+use garmentflow_types::{CameraModel, DepthImage, Mask, Pixel};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+
+use crate::runtime::{Outbox, Payload};
 
 /// Image width, pixels.
 pub const WIDTH: &str = "width";
@@ -27,44 +37,8 @@ pub const DEPTH_SCALE: &str = "depth_scale";
 /// Set, with the reason, when a stage found nothing to pass on for this frame.
 pub const NO_GRASP: &str = "no_grasp";
 
-/// A payload to send.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Payload {
-    /// UInt8 array (masks, RGB).
-    U8(Vec<u8>),
-    /// UInt16 array (depth).
-    U16(Vec<u16>),
-    /// UInt32 array (pixel coordinates).
-    U32(Vec<u32>),
-    /// Float64 array (points, poses).
-    F64(Vec<f64>),
-}
-
-impl Payload {
-    /// The Arrow array dora would deliver for this payload (for driving stages in process).
-    pub fn into_arrow(self) -> DoraArray {
-        use dora_node_api::IntoArrow;
-        match self {
-            Payload::U8(v) => v.into_arrow(),
-            Payload::U16(v) => v.into_arrow(),
-            Payload::U32(v) => v.into_arrow(),
-            Payload::F64(v) => v.into_arrow(),
-        }
-    }
-}
-
-/// Outputs produced while handling one input.
-#[derive(Debug, Default)]
-pub struct Outbox {
-    items: Vec<(String, MetadataParameters, Payload)>,
-}
-
+/// The no-grasp helpers live with the messages they mark; [`Outbox`] itself is the runtime's.
 impl Outbox {
-    /// Queues an output.
-    pub fn send(&mut self, output: &str, metadata: MetadataParameters, payload: Payload) {
-        self.items.push((output.to_string(), metadata, payload));
-    }
-
     /// Sends `output` empty and marked `no_grasp: reason`, keeping the frame's identity.
     pub fn send_no_grasp(&mut self, output: &str, upstream: &MetadataParameters, reason: &str, empty: Payload) {
         self.send(output, no_grasp_metadata(upstream, reason), empty);
@@ -79,11 +53,6 @@ impl Outbox {
             }
             None => false,
         }
-    }
-
-    /// Takes the queued outputs.
-    pub fn drain(&mut self) -> impl Iterator<Item = (String, MetadataParameters, Payload)> + '_ {
-        self.items.drain(..)
     }
 }
 
@@ -192,6 +161,25 @@ pub fn read_depth<'a>(metadata: &MetadataParameters, data: &'a DoraArray) -> eyr
     Ok(DepthImage::new(w, h, raw).expect("size checked"))
 }
 
+/// Reads a depth frame as [`read_depth`] does and checks that it is `camera`'s size.
+pub fn read_camera_depth<'a>(
+    metadata: &MetadataParameters,
+    data: &'a DoraArray,
+    camera: &CameraModel,
+) -> eyre::Result<DepthImage<'a>> {
+    let depth = read_depth(metadata, data)?;
+    if (depth.width, depth.height) != (camera.width, camera.height) {
+        eyre::bail!(
+            "depth is {}x{} but the camera model is {}x{}",
+            depth.width,
+            depth.height,
+            camera.width,
+            camera.height
+        );
+    }
+    Ok(depth)
+}
+
 /// Reads a `mono8` mask (nonzero = region), checking its size against the metadata.
 pub fn read_mask(metadata: &MetadataParameters, data: &DoraArray) -> eyre::Result<Mask> {
     let (w, h) = size(metadata)?;
@@ -209,10 +197,109 @@ pub fn mask_message(mask: &Mask, upstream: &MetadataParameters) -> (MetadataPara
     (m, Payload::U8(mask.data.iter().map(|&b| if b != 0 { 255 } else { 0 }).collect()))
 }
 
+/// Reads a UInt8 payload (an RGB image, a mask).
+pub fn bytes<'a>(data: &'a DoraArray, what: &str) -> eyre::Result<&'a [u8]> {
+    data.try_into().map_err(|e| eyre::eyre!("{what} is not UInt8: {e}"))
+}
+
+/// Reads a Float64 payload.
+pub fn floats<'a>(data: &'a DoraArray, what: &str) -> eyre::Result<&'a [f64]> {
+    data.try_into().map_err(|e| eyre::eyre!("{what} is not Float64: {e}"))
+}
+
+/// Reads a `centre` message: UInt32 `[u, v]`.
+pub fn read_centre(data: &DoraArray) -> eyre::Result<Pixel> {
+    let uv: &[u32] = data.try_into().map_err(|e| eyre::eyre!("centre is not UInt32: {e}"))?;
+    let &[u, v] = uv else { eyre::bail!("centre holds {} values, expected 2", uv.len()) };
+    Ok(Pixel::new(u, v))
+}
+
+/// A `centre` message's payload.
+pub fn centre_payload(centre: Pixel) -> Payload {
+    Payload::U32(vec![centre.u, centre.v])
+}
+
+/// `[x, y, z, qx, qy, qz, qw]` back into a pose; refused unless it is 7 finite numbers with a
+/// quaternion that is not zero.
+pub fn pose_from_values(v: &[f64], what: &str) -> eyre::Result<Isometry3<f64>> {
+    let [x, y, z, qx, qy, qz, qw] = v else { eyre::bail!("{what} has {} numbers, not 7", v.len()) };
+    let q = Quaternion::new(*qw, *qx, *qy, *qz);
+    if !v.iter().all(|x| x.is_finite()) || q.norm() < 1e-9 {
+        eyre::bail!("{what} is not a pose [x, y, z, qx, qy, qz, qw]: {v:?}");
+    }
+    Ok(Isometry3::from_parts(Translation3::new(*x, *y, *z), UnitQuaternion::from_quaternion(q)))
+}
+
+/// The `grasp_pose` message of a grasp: the pose in the base frame as the payload, the
+/// pre-grasp, approach, closing direction and camera-frame position in the metadata, the frame's
+/// keys and the upstream `strategy` and `surface_variation` kept.
+pub fn grasp_pose_message(g: &GraspPose, upstream: &MetadataParameters) -> (MetadataParameters, Payload) {
+    let mut m = frame_metadata(upstream);
+    for key in ["strategy", "surface_variation"] {
+        if let Some(v) = upstream.get(key) {
+            m.insert(key.into(), v.clone());
+        }
+    }
+    let pose = |t: &garmentflow_types::Point3, q: [f64; 4]| vec![t.x, t.y, t.z, q[0], q[1], q[2], q[3]];
+    m.insert("pre_grasp".into(), Parameter::ListFloat(pose(&g.pre_grasp.translation, g.pre_grasp.rotation_xyzw())));
+    m.insert("approach".into(), Parameter::ListFloat(g.approach.iter().copied().collect()));
+    m.insert("closing".into(), Parameter::ListFloat(g.closing.iter().copied().collect()));
+    m.insert("position_camera".into(), Parameter::ListFloat(g.position_camera.iter().copied().collect()));
+    (m, Payload::F64(pose(&g.grasp.translation, g.rotation_xyzw())))
+}
+
+/// A received `grasp_pose`: the frame it came from, and the grasp and pre-grasp poses, or why
+/// perception found none in that frame.
+#[derive(Debug, Clone)]
+pub enum GraspPoseMessage {
+    /// A grasp.
+    Grasp {
+        /// The frame's id.
+        frame_id: String,
+        /// The grasp pose, base frame.
+        pose: Isometry3<f64>,
+        /// The pre-grasp pose, if the message carries one.
+        pre_grasp: Option<Isometry3<f64>>,
+    },
+    /// No grasp in this frame.
+    NoGrasp {
+        /// The frame's id.
+        frame_id: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// Reads a `grasp_pose` message.
+pub fn read_grasp_pose(meta: &MetadataParameters, data: &DoraArray) -> eyre::Result<GraspPoseMessage> {
+    let frame_id = frame_id(meta)?;
+    if let Some(reason) = no_grasp(meta) {
+        return Ok(GraspPoseMessage::NoGrasp { frame_id, reason });
+    }
+    let pose = pose_from_values(floats(data, "grasp_pose")?, "grasp_pose")?;
+    let pre_grasp = match meta.get("pre_grasp") {
+        Some(Parameter::ListFloat(v)) => Some(pose_from_values(v, "pre_grasp")?),
+        _ => None,
+    };
+    Ok(GraspPoseMessage::Grasp { frame_id, pose, pre_grasp })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use dora_node_api::IntoArrow;
+
+    #[test]
+    fn a_pose_survives_its_layout_and_a_zero_quaternion_is_refused() {
+        let q = UnitQuaternion::from_euler_angles(3.1, 0.2, -0.7);
+        let xyzw = garmentflow_types::geometry::quaternion_xyzw(&q);
+        let back = pose_from_values(&[0.4, -0.1, 0.02, xyzw[0], xyzw[1], xyzw[2], xyzw[3]], "p").unwrap();
+        assert!((back.translation.vector - nalgebra::Vector3::new(0.4, -0.1, 0.02)).norm() < 1e-12);
+        assert!(back.rotation.angle_to(&q) < 1e-9);
+        assert!(pose_from_values(&[0.0; 7], "p").unwrap_err().to_string().contains("not a pose"));
+        assert!(pose_from_values(&[0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0, 1.0], "p").is_err());
+        assert!(pose_from_values(&[1.0; 6], "p").unwrap_err().to_string().contains("6 numbers"));
+    }
 
     fn meta(w: i64, h: i64) -> MetadataParameters {
         let mut m = MetadataParameters::new();

@@ -11,13 +11,12 @@ use std::collections::HashMap;
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{SystemTime, UNIX_EPOCH};
 
-use dora_node_api::{DoraArray, DoraNode, Event, EventStream, MetadataParameters};
+use dora_node_api::{DoraArray, MetadataParameters};
 use mcap::records::MessageHeader;
 
-use crate::message::{Outbox, Payload};
-use crate::Stage;
+use crate::runtime::{Outbox, Payload, Stage};
 
 /// The MCAP message encoding of garmentflow recordings.
 pub const ENCODING: &str = "garmentflow-array";
@@ -257,53 +256,6 @@ pub fn read_attachment(path: &Path, name: &str) -> eyre::Result<Option<Vec<u8>>>
         }
     }
     Ok(None)
-}
-
-/// The `replay` node: republishes the recorded outputs of node `source` (topics `source/*`) as
-/// its own outputs of the same names, at their recorded relative timing or as fast as possible.
-/// It starts on its first input (a timer wired as `tick`) and idles after the last message
-/// until the dataflow stops. `speed` scales the recorded timing (2.0: twice as fast); `None`
-/// sends as fast as possible. dora 1.1's zenoh data plane can drop messages under congestion
-/// (dora-rs/dora#3397), which bursts and a loaded machine provoke: regression tests replay slower.
-pub fn run_replay(
-    mut node: DoraNode,
-    mut events: EventStream,
-    recording: &Path,
-    source: &str,
-    speed: Option<f64>,
-) -> eyre::Result<()> {
-    let prefix = format!("{source}/");
-    let messages: Vec<Recorded> =
-        read_recording(recording)?.into_iter().filter(|m| m.topic.starts_with(&prefix)).collect();
-    if messages.is_empty() {
-        eyre::bail!("{}: no recorded outputs of node `{source}`", recording.display());
-    }
-    // Start on the first input (wire a timer as `tick`): sends made before the other nodes have
-    // subscribed would be lost, and dora starts timers once the whole dataflow is up.
-    loop {
-        match events.recv() {
-            Some(Event::Input { .. }) => break,
-            Some(Event::Stop(_)) | None => return Ok(()),
-            Some(_) => {}
-        }
-    }
-    let (start, first) = (Instant::now(), messages[0].log_time);
-    for m in messages {
-        if let Some(speed) = speed {
-            let due = start + Duration::from_nanos(m.log_time - first).div_f64(speed);
-            // Waiting on the event stream lets a stop interrupt the replay.
-            while let Some(wait) = due.checked_duration_since(Instant::now()) {
-                match events.recv_timeout(wait) {
-                    Some(Event::Stop(_)) => return Ok(()),
-                    Some(_) => {}
-                    None => std::thread::sleep(due.saturating_duration_since(Instant::now())),
-                }
-            }
-        }
-        crate::send(&mut node, m.topic[prefix.len()..].to_string(), m.metadata, m.payload)?;
-    }
-    crate::linger(&mut events);
-    Ok(())
 }
 
 #[cfg(test)]

@@ -11,7 +11,8 @@ use dora_node_api::{DoraArray, IntoArrow, MetadataParameters, Parameter};
 use garmentflow_drivers::peer::gripper::GripperPeer;
 use garmentflow_drivers::peer::ur::UrPeer;
 use garmentflow_motion::UrModel;
-use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
+use garmentflow_nodes::registry;
+use garmentflow_nodes::runtime::{Outbox, Stage};
 
 fn repo() -> PathBuf {
     Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../..")
@@ -30,7 +31,7 @@ fn tick() -> (MetadataParameters, DoraArray) {
 }
 
 /// Config files for the peers in a temp folder (the shipped safety and executive files beside).
-fn configs(tag: &str, ur: &UrPeer, gripper: &GripperPeer) -> (PathBuf, NodeSettings) {
+fn configs(tag: &str, ur: &UrPeer, gripper: &GripperPeer) -> (PathBuf, Configs) {
     let dir = std::env::temp_dir().join(format!("gf-cell-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::copy(repo().join("config/safety.yaml"), dir.join("safety.yaml")).unwrap();
@@ -45,13 +46,31 @@ fn configs(tag: &str, ur: &UrPeer, gripper: &GripperPeer) -> (PathBuf, NodeSetti
         format!("device: {}\nbaud: 115200\ntimeout_ms: 300\n", gripper.device.display()),
     )
     .unwrap();
-    let settings = NodeSettings {
-        executive: Some(repo().join("config/executive.yaml")),
-        robot: Some(dir.join("robot.yaml")),
-        gripper: Some(dir.join("gripper.yaml")),
-        ..Default::default()
+    let text = |p: PathBuf| p.to_string_lossy().into_owned();
+    let configs = Configs {
+        executive: text(repo().join("config/executive.yaml")),
+        robot: text(dir.join("robot.yaml")),
+        gripper: text(dir.join("gripper.yaml")),
     };
-    (dir, settings)
+    (dir, configs)
+}
+
+/// The three nodes' configuration files.
+struct Configs {
+    executive: String,
+    robot: String,
+    gripper: String,
+}
+
+impl Configs {
+    fn stage(&self, name: &str) -> Box<dyn Stage> {
+        let file = match name {
+            "executive" => &self.executive,
+            "robot" => &self.robot,
+            _ => &self.gripper,
+        };
+        registry::stage(name, &[&format!("--{name}"), file]).unwrap_or_else(|e| panic!("{name}: {e:#}"))
+    }
 }
 
 fn grasp_message(frame: u64, visible: bool) -> (MetadataParameters, DoraArray) {
@@ -70,10 +89,10 @@ fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
     let config = garmentflow_executive::ExecutiveConfig::from_yaml_file(&repo().join("config/executive.yaml")).unwrap();
     let ur = UrPeer::start(UrModel::UR5, config.home).unwrap();
     let gripper = GripperPeer::start(Some(0.003)).unwrap();
-    let (dir, settings) = configs("hang", &ur, &gripper);
-    let mut executive = build_stage("executive", &settings).unwrap();
-    let mut robot = build_stage("robot", &settings).unwrap();
-    let mut hand = build_stage("gripper", &settings).unwrap();
+    let (dir, configs) = configs("hang", &ur, &gripper);
+    let mut executive = configs.stage("executive");
+    let mut robot = configs.stage("robot");
+    let mut hand = configs.stage("gripper");
 
     let start = Instant::now();
     let mut frame = 0;
@@ -146,8 +165,8 @@ fn the_robot_node_refuses_a_command_outside_the_envelope_and_says_so() {
     let config = garmentflow_executive::ExecutiveConfig::from_yaml_file(&repo().join("config/executive.yaml")).unwrap();
     let ur = UrPeer::start(UrModel::UR5, config.home).unwrap();
     let gripper = GripperPeer::start(None).unwrap();
-    let (dir, settings) = configs("refuse", &ur, &gripper);
-    let mut robot = build_stage("robot", &settings).unwrap();
+    let (dir, configs) = configs("refuse", &ur, &gripper);
+    let mut robot = configs.stage("robot");
     thread::sleep(Duration::from_millis(100));
     // A joint move that swings the shoulder down through the table, sent directly.
     let mut low = config.home;

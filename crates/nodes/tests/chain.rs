@@ -5,7 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use dora_node_api::{DoraArray, IntoArrow, MetadataParameters, Parameter};
-use garmentflow_nodes::{build_stage, NodeSettings, Outbox, Stage};
+use garmentflow_nodes::registry;
+use garmentflow_nodes::runtime::{Outbox, Stage};
 use garmentflow_perception::{GraspEstimate, GraspParams, Strategy};
 
 fn repo() -> PathBuf {
@@ -25,21 +26,26 @@ fn feed(stage: &mut dyn Stage, inputs: Vec<(&str, MetadataParameters, DoraArray)
     sent
 }
 
+fn path_arg(p: &Path) -> String {
+    p.to_string_lossy().into_owned()
+}
+
 fn take<'a>(messages: &'a [Message], output: &str) -> Vec<&'a Message> {
     messages.iter().filter(|m| m.0 == output).collect()
 }
 
 fn run_chain(profile: &Path) -> Vec<Message> {
     let rec = repo().join("tests/recordings/scenes");
-    let settings = NodeSettings {
-        profile: Some(profile.to_path_buf()),
-        camera: Some(rec.join("camera.yaml")),
-        frames: Some(rec.clone()),
-        looping: false,
-        period_ns: 66_000_000,
-        ..Default::default()
+    let (profile, camera, frames) = (path_arg(profile), path_arg(&rec.join("camera.yaml")), path_arg(&rec));
+    let stage = |name: &str| {
+        let args: Vec<&str> = match name {
+            "camera" => vec!["--frames", &frames, "--camera", &camera],
+            "segmenter" | "clusterer" => vec!["--profile", &profile],
+            "skeletoniser" => vec![],
+            _ => vec!["--profile", &profile, "--camera", &camera],
+        };
+        registry::stage(name, &args).unwrap()
     };
-    let stage = |name: &str| build_stage(name, &settings).unwrap();
     let (mut camera, mut segmenter, mut clusterer) = (stage("camera"), stage("segmenter"), stage("clusterer"));
     let (mut skeletoniser, mut sv, mut pose) = (stage("skeletoniser"), stage("surface-variation"), stage("pose"));
 

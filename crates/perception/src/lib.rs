@@ -11,7 +11,7 @@ mod strategy;
 
 pub use pipeline::{centre_of, CloudStage, GraspEstimate, GraspParams, NoGrasp, Stages};
 pub use point::{PointGrasp, PointOrientation};
-pub use strategy::{splitmix64, Strategy};
+pub use strategy::Strategy;
 
 /// The pose every strategy ends in (the pose operator's), re-exported for the estimates' users.
 pub use garmentflow_pose::GraspPose;

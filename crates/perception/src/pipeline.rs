@@ -11,7 +11,8 @@ use garmentflow_surface_variation::{
 };
 use garmentflow_types::{CameraModel, DepthImage, Mask, Pixel, Point3};
 
-use crate::strategy::{splitmix64, Strategy};
+use crate::strategy::Strategy;
+use garmentflow_types::rng::splitmix64;
 
 /// Parameters of the pipeline; the defaults are the paper's.
 #[derive(Debug, Clone, Copy, PartialEq)]

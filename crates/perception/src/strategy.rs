@@ -59,24 +59,9 @@ impl FromStr for Strategy {
     }
 }
 
-/// The first output of SplitMix64 seeded with `seed` (seed 0 gives 0xE220A8397B1DCDAF).
-pub fn splitmix64(seed: u64) -> u64 {
-    let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn splitmix64_matches_the_reference_sequence() {
-        assert_eq!(splitmix64(0), 0xE220_A839_7B1D_CDAF);
-        // Second output of the generator seeded with 0 is the first output seeded with the golden gamma.
-        assert_eq!(splitmix64(0x9E37_79B9_7F4A_7C15), 0x6E78_9E6A_A1B9_65F4);
-    }
 
     #[test]
     fn names_round_trip() {

@@ -3,10 +3,10 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use garmentflow_sim::render::render;
-use garmentflow_sim::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::script::{grasp_at, region_vertex_near};
 use garmentflow_sim::CellLayout;
+use garmentflow_types::rng::Rng;
 use nalgebra::Vector3;
 
 fn bench(c: &mut Criterion) {

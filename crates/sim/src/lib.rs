@@ -12,7 +12,6 @@ pub mod cell;
 pub mod garment;
 pub mod record;
 pub mod render;
-pub mod rng;
 pub mod scenario;
 pub mod script;
 pub mod world;

@@ -8,9 +8,9 @@
 use crate::cell::{SimCell, SimError};
 use crate::garment::GarmentSpec;
 use crate::render::{render, Frame};
-use crate::rng::Rng;
 use crate::scenario::{Kind, Scenario};
 use crate::world::CellLayout;
+use garmentflow_types::rng::Rng;
 
 /// How a garment is recorded.
 #[derive(Debug, Clone, Copy, PartialEq)]

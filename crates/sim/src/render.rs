@@ -14,8 +14,8 @@ use garmentflow_types::{CameraModel, TaggedPoint};
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 
 use crate::cell::SimCell;
-use crate::rng::Rng;
 use crate::world::DepthNoise;
+use garmentflow_types::rng::Rng;
 
 /// A triangle in the base frame with its colour.
 #[derive(Debug, Clone, Copy)]

@@ -12,8 +12,8 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::cell::{SimCell, SimError};
 use crate::garment::{GarmentSpec, LAYER_GAP};
-use crate::rng::Rng;
 use crate::world::{CellLayout, PlacedGarment};
+use garmentflow_types::rng::Rng;
 
 /// Which kind of scene.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -3,10 +3,10 @@
 //! on the region, and a garment laid over or carried across the peg and released hangs on it.
 
 use garmentflow_sim::render::{render, tag_point};
-use garmentflow_sim::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::script::{self, region_vertex_near};
 use garmentflow_sim::{CellLayout, SimCell};
+use garmentflow_types::rng::Rng;
 use nalgebra::Vector3;
 
 fn layout() -> CellLayout {

@@ -9,6 +9,7 @@ pub mod error;
 pub mod geometry;
 pub mod image;
 pub mod png_io;
+pub mod rng;
 
 pub use camera::CameraModel;
 pub use error::InputError;

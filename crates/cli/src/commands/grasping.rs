@@ -12,15 +12,14 @@
 
 use std::path::PathBuf;
 
+use garmentflow_config::segmenter::{RegionSegmenter, SegmenterInput};
 use garmentflow_config::{RegionProfile, SegmenterConfig};
 use garmentflow_perception::{GraspEstimate, PointGrasp, PointOrientation, Strategy};
-use garmentflow_segmenter::onnx::OnnxSegmenter;
 use garmentflow_segmenter::point::OnnxPointModel;
-use garmentflow_segmenter::{hsv_mask, Segmenter};
 use garmentflow_sim::render::render;
-use garmentflow_sim::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::{script, CellLayout};
+use garmentflow_types::rng::Rng;
 use garmentflow_types::{DepthImage, InputError};
 use nalgebra::{Isometry3, Translation3};
 
@@ -99,12 +98,12 @@ fn scene_trials(
     let frame = render(&cell, &mut Rng::new(seed));
     let cam = &layout.camera;
     let depth = DepthImage::borrowed(cam.width, cam.height, &frame.depth).ok_or("the frame's size is wrong")?;
-    let mask = match &profile.segmenter {
-        SegmenterConfig::Onnx { model, .. } => {
-            OnnxSegmenter::open(model, 1).and_then(|mut m| m.segment(&depth)).map_err(|e| e.to_string())?
-        }
-        _ => hsv_mask(&frame.rgb, cam.width, cam.height, &profile.tag_colour).ok_or("the frame's size is wrong")?,
-    };
+    let mut segmenter = RegionSegmenter::open(profile, Some(1)).map_err(|e| e.to_string())?;
+    let mask = match segmenter.input() {
+        SegmenterInput::Depth => segmenter.segment_depth(&format!("{scenario}_{seed}"), &depth),
+        SegmenterInput::Rgb => segmenter.segment_rgb(&frame.rgb, cam.width, cam.height),
+    }
+    .map_err(|e| e.to_string())?;
     // The point model's prediction, once per scene, when a baseline needs it.
     let predicted = match &e.point_model {
         Some(path) if strategies.iter().any(|s| PointOrientation::from_name(s).is_some()) => {
@@ -167,18 +166,13 @@ fn scene_trials(
 pub fn evaluate(e: &GraspingEval) -> Result<Vec<Trial>, InputError> {
     let layout = CellLayout::from_yaml_file(&e.layout)?;
     let profile = RegionProfile::from_file(&e.profile)?;
-    match &profile.segmenter {
-        SegmenterConfig::Hsv => {}
-        SegmenterConfig::Onnx { model, .. } => {
-            OnnxSegmenter::open(model, 1)?;
-        }
-        SegmenterConfig::MaskFiles { .. } => {
-            return Err(InputError::new(
-                &e.profile,
-                "precomputed masks cannot segment new scenes: use a profile whose segmenter is `hsv` or `onnx`",
-            ))
-        }
+    if let SegmenterConfig::MaskFiles { .. } = profile.segmenter {
+        return Err(InputError::new(
+            &e.profile,
+            "precomputed masks cannot segment new scenes: use a profile whose segmenter is `hsv` or `onnx`",
+        ));
     }
+    RegionSegmenter::open(&profile, Some(1))?; // the model loads, before the first scene
     for name in &e.strategies {
         if let Method::Point(_) = method(name, 0).map_err(|m| InputError::new(&e.profile, m))? {
             let Some(path) = &e.point_model else {

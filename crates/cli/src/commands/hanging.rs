@@ -7,8 +7,8 @@
 use garmentflow_sim::garment::by_name;
 use std::path::PathBuf;
 
-use super::cellrun::{run_cell, CellPlan, CellRun};
 use super::workers::in_parallel;
+use garmentflow_nodes::cellrun::{run_cell, CellPlan, CellRun};
 
 /// What to evaluate.
 #[derive(Debug, Clone)]

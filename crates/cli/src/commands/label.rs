@@ -9,7 +9,7 @@ use garmentflow_config::RegionProfile;
 use garmentflow_dataset::{find_frames, label, Frame, LabelOptions};
 use garmentflow_nodes::message::{frame_id, size};
 use garmentflow_nodes::recording::read_recording;
-use garmentflow_nodes::Payload;
+use garmentflow_nodes::runtime::Payload;
 use garmentflow_types::InputError;
 
 /// Arguments of `garmentflow label`.

@@ -1,6 +1,5 @@
 //! One module per subcommand.
 
-pub mod cellrun;
 pub mod eval;
 pub mod grasp;
 pub mod grasping;

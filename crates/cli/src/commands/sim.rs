@@ -9,14 +9,14 @@ use clap::{Args, Subcommand};
 use garmentflow_sim::garment::{by_name, catalogue, GarmentSpec};
 use garmentflow_sim::record::{record_garment, RecordPlan};
 use garmentflow_sim::render::{render, Frame};
-use garmentflow_sim::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::{CellLayout, SimError};
 use garmentflow_types::png_io::{write_gray16, write_rgb8};
+use garmentflow_types::rng::Rng;
 use garmentflow_types::InputError;
 
-use super::cellrun::{run_cell, CellPlan};
 use super::workers::in_parallel;
+use garmentflow_nodes::cellrun::{run_cell, CellPlan};
 
 /// Arguments of `garmentflow sim`.
 #[derive(Args)]

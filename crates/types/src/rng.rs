@@ -1,4 +1,5 @@
-//! A small seeded generator (SplitMix64) so that scenes and sensor noise repeat from a seed.
+//! A small seeded generator (SplitMix64) so that scenes, sensor noise and random draws repeat
+//! from a seed, the same on every machine.
 
 /// SplitMix64: fast, good enough for scene sampling and sensor noise, and the same everywhere.
 #[derive(Debug, Clone)]
@@ -42,6 +43,11 @@ impl Rng {
     }
 }
 
+/// The first output of SplitMix64 seeded with `seed` (seed 0 gives 0xE220A8397B1DCDAF).
+pub fn splitmix64(seed: u64) -> u64 {
+    Rng::new(seed).next_u64()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -49,6 +55,8 @@ mod tests {
     #[test]
     fn matches_splitmix64_and_repeats_from_a_seed() {
         assert_eq!(Rng::new(0).next_u64(), 0xE220_A839_7B1D_CDAF);
+        // The second output seeded with 0 is the first output seeded with the golden gamma.
+        assert_eq!(splitmix64(0x9E37_79B9_7F4A_7C15), 0x6E78_9E6A_A1B9_65F4);
         let (mut a, mut b) = (Rng::new(7), Rng::new(7));
         for _ in 0..10 {
             assert_eq!(a.normal(), b.normal());

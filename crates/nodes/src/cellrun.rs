@@ -1,4 +1,4 @@
-//! The simulated cell's dataflow run in lockstep (`garmentflow_nodes::lockstep`): the nodes of
+//! The simulated cell's dataflow run in lockstep ([`crate::lockstep`]): the nodes of
 //! `dataflow.sim.yml`, built as dora would build them, in one thread on the simulated clock, so
 //! that a run is the same every time. `garmentflow sim run` and `garmentflow eval hanging` use it.
 
@@ -6,12 +6,11 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use dora_node_api::Parameter;
-use garmentflow_nodes::lockstep::{Dataflow, Lockstep, NodeSpec, Sent};
-use garmentflow_nodes::message::string;
-use garmentflow_nodes::Stage;
-
-use super::node::{flag_of_env, gives_flag, stage_for};
+use crate::dataflow::{Dataflow, NodeSpec};
+use crate::lockstep::{Lockstep, Sent};
+use crate::message::cell::{read_outcome, read_status};
+use crate::registry::{env_flags, find, stage_for_spec};
+use crate::runtime::Stage;
 
 /// How to run the simulated cell.
 #[derive(Debug, Clone)]
@@ -78,13 +77,11 @@ impl CellRun {
     fn observe(&mut self, s: &Sent<'_>) {
         match (s.node, s.output) {
             ("executive", "status") => {
-                self.phase = string(s.metadata, "phase").unwrap_or_default();
-                if let Some(Parameter::Integer(a)) = s.metadata.get("attempt") {
-                    self.attempt = self.attempt.max(*a);
-                }
-                let (node, reason) = (string(s.metadata, "failed_node"), string(s.metadata, "last_failure"));
-                if let (Some(node), Some(reason)) = (node, reason.filter(|r| !r.is_empty())) {
-                    let line = format!("{node}: {reason}");
+                let status = read_status(s.metadata);
+                self.phase = status.phase;
+                self.attempt = self.attempt.max(status.attempt);
+                if !status.last_failure.is_empty() {
+                    let line = format!("{}: {}", status.failed_node, status.last_failure);
                     if self.failures.last() != Some(&line) {
                         self.failures.push(line.clone());
                     }
@@ -95,8 +92,9 @@ impl CellRun {
                 }
             }
             (_, "outcome") => {
-                self.grasped |= matches!(s.metadata.get("grasped"), Some(Parameter::Bool(true)));
-                self.hung = matches!(s.metadata.get("hung"), Some(Parameter::Bool(true)));
+                let outcome = read_outcome(s.metadata);
+                self.grasped |= outcome.grasped;
+                self.hung = outcome.hung;
             }
             _ => {}
         }
@@ -106,7 +104,10 @@ impl CellRun {
 /// Sets `key` in `node`'s env, refusing a node whose args give the same setting as a flag (flags
 /// win over env, so the override would be lost).
 fn override_env(node: &mut NodeSpec, key: &str, value: String, file: &str) -> eyre::Result<()> {
-    if let Some(flag) = flag_of_env(key).filter(|f| gives_flag(node, f)) {
+    // Only a garmentflow node turns a variable into a flag its args could give instead.
+    let decl = node.node_name().and_then(|name| find(name).ok());
+    let flag = decl.and_then(|d| env_flags(d).into_iter().find(|(var, _)| var == key)).map(|(_, flag)| flag);
+    if let Some(flag) = flag.filter(|f| node.gives_flag(f)) {
         eyre::bail!("{file}: node `{}` sets {flag} in its args; change it there", node.id);
     }
     node.env.insert(key.into(), value);
@@ -172,7 +173,7 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
         if plan.without.contains(&n.id) {
             return Ok(None);
         }
-        stage_for(n, &dir).map(Some)
+        stage_for_spec(n, &dir).map(Some)
     })?;
     let mut run = CellRun { phase: "waiting".into(), ..CellRun::default() };
     let mut transcript = match &plan.transcript {

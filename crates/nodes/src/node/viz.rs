@@ -7,36 +7,71 @@
 //! lines are logged as they come, text only when it changes.
 
 use std::collections::VecDeque;
-use std::path::PathBuf;
+use std::path::Path;
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_config::hardware::RobotSettings;
 use garmentflow_types::CameraModel;
 use garmentflow_viz::CellLog;
-use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{Point3, Translation3};
 
-use crate::cell::floats;
-use crate::message::{self, frame_id, integer, no_grasp, string, Outbox};
-use crate::Stage;
+use crate::args::{CameraArg, RobotArg};
+use crate::message::cell::{read_gripper_state, read_outcome, read_robot_state, read_status};
+use crate::message::{self, bytes, frame_id, integer, no_grasp, read_grasp_pose, GraspPoseMessage};
+use crate::runtime::{BuildContext, Launch, Node, Outbox, Port, Stage};
 
-/// What the viz node is built from.
-#[derive(Debug, Clone)]
-pub struct VizSettings {
-    /// An `.rrd` file to write, or a viewer's URL (`rerun+http://127.0.0.1:9876/proxy`).
-    pub target: String,
-    /// `config/camera.yaml`: the camera's pose and intrinsics.
-    pub camera: PathBuf,
-    /// `config/robot.yaml`: the kinematics and tool length that turn joints into the tool pose.
-    pub robot: PathBuf,
-    /// Log the images of every n-th camera frame (1: all).
-    pub image_every: u64,
+/// The node's declaration.
+pub struct VizNode;
+
+/// Arguments of `garmentflow node viz`.
+#[derive(clap::Args, Debug)]
+pub struct VizArgs {
+    /// The rerun recording to write (.rrd) or a viewer to stream to (rerun+http://...).
+    #[arg(long, env = "GARMENTFLOW_VIZ", default_value = "out/cell.rrd")]
+    viz: String,
+    /// Log the images of every n-th camera frame.
+    #[arg(long, env = "GARMENTFLOW_VIZ_EVERY", default_value_t = 5)]
+    viz_every: u64,
+    #[command(flatten)]
+    camera: CameraArg,
+    #[command(flatten)]
+    robot: RobotArg,
+}
+
+impl Node for VizNode {
+    const NAME: &'static str = "viz";
+    const ABOUT: &'static str = "The visual log: whichever of its inputs the dataflow wires, into a rerun recording.";
+    const INPUTS: &'static [Port] = &[
+        Port { name: "depth", payload: "UInt16 W×H", about: "every n-th frame's depth image" },
+        Port { name: "image", payload: "UInt8 W×H×3", about: "and its RGB image" },
+        Port { name: "mask", payload: "UInt8 W×H", about: "the segmented region of the logged frames" },
+        Port { name: "region", payload: "UInt8 W×H", about: "the clustered region of the logged frames" },
+        Port { name: "centre", payload: "UInt32 [u, v]", about: "the skeleton's centre of the logged frames" },
+        Port { name: "grasp_pose", payload: "Float64 [x, y, z, qx, qy, qz, qw]", about: "every grasp and pre-grasp" },
+        Port { name: "robot_state", payload: "Float64 [q1 … q6]", about: "the tool pose from the joints" },
+        Port { name: "gripper_state", payload: "Float64 [width]", about: "the fingers' opening" },
+        Port { name: "status", payload: "UInt8, empty", about: "the tree's status line, when it changes" },
+        Port { name: "outcome", payload: "UInt8, empty", about: "the physics' account, when it changes" },
+    ];
+    const OUTPUTS: &'static [Port] = &[];
+    type Args = VizArgs;
+
+    fn build(args: VizArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
+        let target = if args.viz.contains("://") || Path::new(&args.viz).is_absolute() {
+            args.viz
+        } else {
+            ctx.path(Path::new(&args.viz)).to_string_lossy().into_owned()
+        };
+        let stage = VizStage::open(&target, args.camera.load(ctx)?, args.robot.load(ctx)?, args.viz_every)?;
+        Ok(Launch::Stage(Box::new(stage)))
+    }
 }
 
 /// Frames whose images were logged, remembered so that their masks are logged too.
 const REMEMBERED: usize = 16;
 
-/// The viz node.
-pub struct VizNode {
+/// The viz node's stage.
+pub struct VizStage {
     log: CellLog,
     robot: RobotSettings,
     image_every: u64,
@@ -47,20 +82,18 @@ pub struct VizNode {
     outcome: String,
 }
 
-impl VizNode {
-    /// Opens the recording and logs the camera.
-    pub fn open(s: &VizSettings) -> eyre::Result<Self> {
-        if s.image_every == 0 {
+impl VizStage {
+    /// Opens the recording `target` (an `.rrd` file or a viewer's URL) and logs the camera.
+    pub fn open(target: &str, camera: CameraModel, robot: RobotSettings, image_every: u64) -> eyre::Result<Self> {
+        if image_every == 0 {
             eyre::bail!("the viz node's image interval must be at least 1 frame");
         }
-        let camera = CameraModel::from_yaml_file(&s.camera).map_err(|e| eyre::eyre!("{e}"))?;
-        let robot = RobotSettings::from_file(&s.robot).map_err(|e| eyre::eyre!("{e}"))?;
-        let log = CellLog::open(&s.target)?;
+        let log = CellLog::open(target)?;
         log.camera(&camera)?;
-        Ok(VizNode {
+        Ok(VizStage {
             log,
             robot,
-            image_every: s.image_every,
+            image_every,
             frames: 0,
             current: String::new(),
             logged_frames: VecDeque::new(),
@@ -90,41 +123,19 @@ impl VizNode {
         frame_id(meta).is_ok_and(|id| self.logged_frames.contains(&id))
     }
 
-    fn status_line(meta: &MetadataParameters) -> String {
-        let phase = string(meta, "phase").unwrap_or_default();
-        let active = string(meta, "active").unwrap_or_default();
-        let attempt = integer(meta, "attempt").unwrap_or(0);
-        let mut line = format!("{phase} [{active}] attempt {attempt}");
-        if let Some(f) = string(meta, "last_failure").filter(|f| !f.is_empty()) {
-            line += &format!("; last failure: {f}");
-        }
-        line
-    }
-
     fn outcome_line(meta: &MetadataParameters) -> String {
-        let flag = |k: &str| matches!(meta.get(k), Some(Parameter::Bool(true)));
-        let held = integer(meta, "held_vertices").unwrap_or(0);
+        let o = read_outcome(meta);
         format!(
-            "held {held} vertices{}{}{}",
-            if flag("on_region") { " on the region" } else { "" },
-            if flag("grasped") { ", grasp succeeded" } else { "" },
-            if flag("hung") { ", hangs on the peg" } else { "" }
+            "held {} vertices{}{}{}",
+            o.held_vertices,
+            if o.on_region { " on the region" } else { "" },
+            if o.grasped { ", grasp succeeded" } else { "" },
+            if o.hung { ", hangs on the peg" } else { "" }
         )
     }
 }
 
-fn bytes<'a>(data: &'a DoraArray, what: &str) -> eyre::Result<&'a [u8]> {
-    data.try_into().map_err(|e| eyre::eyre!("{what} is not UInt8: {e}"))
-}
-
-/// `[x, y, z, qx, qy, qz, qw]` as a pose.
-fn pose_of(v: &[f64]) -> Option<Isometry3<f64>> {
-    let [x, y, z, qx, qy, qz, qw] = v else { return None };
-    let q = Quaternion::new(*qw, *qx, *qy, *qz);
-    (q.norm() > 1e-9).then(|| Isometry3::from_parts(Translation3::new(*x, *y, *z), UnitQuaternion::from_quaternion(q)))
-}
-
-impl Stage for VizNode {
+impl Stage for VizStage {
     fn on_input(
         &mut self,
         id: &str,
@@ -157,41 +168,27 @@ impl Stage for VizNode {
             }
             "centre" => {
                 if no_grasp(meta).is_none() && self.was_logged(meta) {
-                    let v: &[u32] = data.try_into().map_err(|e| eyre::eyre!("centre is not UInt32: {e}"))?;
-                    if let [u, v] = v {
-                        self.log.centre(*u as f32, *v as f32)?;
-                    }
+                    let c = message::read_centre(data)?;
+                    self.log.centre(c.u as f32, c.v as f32)?;
                 }
             }
             "grasp_pose" => {
-                if no_grasp(meta).is_none() {
-                    let pose = pose_of(floats(data, "grasp_pose")?)
-                        .ok_or_else(|| eyre::eyre!("grasp_pose is not [x, y, z, qx, qy, qz, qw]"))?;
-                    let pre = match meta.get("pre_grasp") {
-                        Some(Parameter::ListFloat(v)) => pose_of(v).map(|p| Point3::from(p.translation.vector)),
-                        _ => None,
-                    };
-                    self.log.grasp(&pose, pre)?;
+                if let GraspPoseMessage::Grasp { pose, pre_grasp, .. } = read_grasp_pose(meta, data)? {
+                    self.log.grasp(&pose, pre_grasp.map(|p| Point3::from(p.translation.vector)))?;
                 }
             }
             "robot_state" => {
-                let q = floats(data, "robot_state")?;
-                let joints: [f64; 6] =
-                    q.try_into().map_err(|_| eyre::eyre!("robot_state has {} joints, not 6", q.len()))?;
+                let joints = read_robot_state(meta, data)?.joints;
                 let flange = self.robot.model.forward(&joints);
                 let tool = flange * Translation3::new(0.0, 0.0, self.robot.envelope.tool_length);
                 self.log.tool(&tool, &joints)?;
             }
-            "gripper_state" => {
-                if let [width] = floats(data, "gripper_state")? {
-                    self.log.gripper(*width)?;
-                }
-            }
+            "gripper_state" => self.log.gripper(read_gripper_state(meta, data)?.width)?,
             "status" => {
-                let line = Self::status_line(meta);
+                let status = read_status(meta);
+                let line = status.line();
                 if line != self.status {
-                    let failed = string(meta, "phase").as_deref() == Some("failed");
-                    self.log.text("tree/status", &line, failed)?;
+                    self.log.text("tree/status", &line, status.phase == "failed")?;
                     self.status = line;
                 }
             }
@@ -214,7 +211,7 @@ impl Stage for VizNode {
     }
 }
 
-impl Drop for VizNode {
+impl Drop for VizStage {
     fn drop(&mut self) {
         // The recording must be complete however the node ends.
         let _ = self.log.flush();

@@ -8,44 +8,108 @@
 //! the states it is sent, not on the clock). Camera frames are rendered every 1/fps of simulated
 //! time, stamped with the simulated time.
 //!
-//! | input | payload | |
-//! |---|---|---|
-//! | `tick` | timer | advances the simulation by `period` |
-//! | `robot_command` | as the robot node's `command` | |
-//! | `gripper_command` | as the gripper node's `command` | |
-//!
-//! | output | payload | metadata |
-//! |---|---|---|
-//! | `image` | UInt8 RGB, 640×480 | camera metadata, `encoding` `rgb8` |
-//! | `depth` | UInt16 mm | camera metadata, `encoding` `mono16` |
-//! | `robot_state` | as the robot node's `state` | |
-//! | `gripper_state` | as the gripper node's `state` | |
-//! | `outcome` | UInt8, empty | `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung` |
+//! Its ports and arguments are declared in [`SimNode`] (the table in `crates/nodes/README.md`).
 //!
 //! Changes of the outcome are logged; `GARMENTFLOW_SIM_TRACE=1` also logs every accepted motion
 //! (waypoints, duration, joint steps) and, once per simulated second, the tool position and the
 //! full grasp and hang outcomes.
 
+use std::path::PathBuf;
+
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_config::hardware::RobotSettings;
-use garmentflow_executive::{Command, MotionCommand};
+use garmentflow_executive::{ExecutiveConfig, GripperState, MotionCommand, RobotState};
 use garmentflow_motion::ur::max_step;
+use garmentflow_motion::Joints;
 use garmentflow_sim::render::render;
-use garmentflow_sim::rng::Rng;
+use garmentflow_types::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::{CellLayout, SimCell};
 
-use crate::cell::{check_motion, parse_gripper_command, parse_robot_command, robot_state_metadata, state_metadata};
-use crate::message::{depth_metadata, Outbox, Payload, ENCODING};
-use crate::Stage;
+use crate::args::RobotArg;
+use crate::arm::{Arm, ArmGate};
+use crate::message::cell::{
+    gripper_state_message, outcome_message, read_gripper_command, read_robot_command, robot_state_message, Outcome,
+};
+use crate::message::{depth_metadata, ENCODING};
+use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage};
+
+/// The node's declaration.
+pub struct SimNode;
+
+/// Arguments of `garmentflow node sim`.
+#[derive(clap::Args, Debug)]
+pub struct SimArgs {
+    /// The simulated cell's layout (config/sim.yaml).
+    #[arg(long, env = "GARMENTFLOW_SIM")]
+    sim: PathBuf,
+    #[command(flatten)]
+    robot: RobotArg,
+    /// The executive's configuration: a grasp is judged at its `lift_height` (0.4 m without it).
+    #[arg(long, env = "GARMENTFLOW_EXECUTIVE")]
+    executive: Option<PathBuf>,
+    /// The scene: fd, cr1, cr2, cr3 or cr4.
+    #[arg(long, env = "GARMENTFLOW_SCENARIO", default_value = "fd")]
+    scenario: String,
+    /// The scene's seed.
+    #[arg(long, env = "GARMENTFLOW_SEED", default_value_t = 1)]
+    seed: u64,
+    /// One catalogue garment (TS, S1 ... D2, trousers) for every garment of the scene.
+    #[arg(long, env = "GARMENTFLOW_GARMENT")]
+    garment: Option<String>,
+    /// Simulated milliseconds per tick.
+    #[arg(long, default_value_t = 20.0)]
+    sim_step_ms: f64,
+}
+
+impl Node for SimNode {
+    const NAME: &'static str = "sim";
+    const ABOUT: &'static str =
+        "The simulated cell (MuJoCo cloth, a virtual D435i, the arm and gripper) in place of camera, robot and gripper.";
+    const INPUTS: &'static [Port] = &[
+        Port { name: "tick", payload: "timer", about: "advances the physics by one step of simulated time" },
+        Port { name: "robot_command", payload: "Float64 6 × waypoints", about: "as the robot node's `command`" },
+        Port { name: "gripper_command", payload: "Float64 [width, force]", about: "as the gripper node's `command`" },
+    ];
+    const OUTPUTS: &'static [Port] = &[
+        Port { name: "image", payload: "UInt8 W×H×3", about: "RGB, `encoding: rgb8`, the camera's metadata" },
+        Port { name: "depth", payload: "UInt16 W×H", about: "raw depth, `encoding: mono16`" },
+        Port { name: "robot_state", payload: "Float64 [q1 … q6]", about: "as the robot node's `state`" },
+        Port { name: "gripper_state", payload: "Float64 [width]", about: "as the gripper node's `state`" },
+        Port {
+            name: "outcome",
+            payload: "UInt8, empty",
+            about: "what the physics says: `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung`",
+        },
+    ];
+    type Args = SimArgs;
+
+    fn build(args: SimArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
+        // The grasp is judged at the executive's lift height when its file is given.
+        let lift_height = match &args.executive {
+            Some(path) => ExecutiveConfig::from_yaml_file(&ctx.path(path))?.lift_height,
+            None => 0.4,
+        };
+        let settings = SimSettings {
+            layout: ctx.path(&args.sim),
+            robot: args.robot.load(ctx)?,
+            scenario: args.scenario,
+            seed: args.seed,
+            garment: args.garment,
+            period: args.sim_step_ms / 1000.0,
+            lift_height,
+        };
+        Ok(Launch::Stage(Box::new(SimStage::open(settings)?)))
+    }
+}
 
 /// What the sim node is built from.
 #[derive(Debug, Clone)]
 pub struct SimSettings {
     /// `config/sim.yaml`.
-    pub layout: std::path::PathBuf,
-    /// `config/robot.yaml` (its envelope and kinematics check every motion).
-    pub robot: std::path::PathBuf,
+    pub layout: PathBuf,
+    /// The arm's settings (its envelope and kinematics check every motion).
+    pub robot: RobotSettings,
     /// Scenario name (`fd`, `cr1` … `cr4`).
     pub scenario: String,
     /// Scenario seed.
@@ -58,8 +122,8 @@ pub struct SimSettings {
     pub lift_height: f64,
 }
 
-/// The simulated cell as a node.
-pub struct SimNode {
+/// The simulated cell as a stage.
+pub struct SimStage {
     cell: SimCell,
     robot: RobotSettings,
     period: f64,
@@ -67,8 +131,8 @@ pub struct SimNode {
     next_frame: f64,
     frames: u64,
     noise: Rng,
-    /// The last refused motion and why (reported beside the state, as the robot node does).
-    refused: Option<(u64, String)>,
+    /// The arm's command path, shared with the robot node.
+    gate: ArmGate,
     gripper_error: Option<String>,
     /// The last outcome line logged (one line per change, in `dora logs`).
     logged: String,
@@ -76,16 +140,40 @@ pub struct SimNode {
     trace: bool,
 }
 
-impl SimNode {
+/// The simulated cell's arm, as the command path sees it.
+struct SimArm<'a> {
+    cell: &'a mut SimCell,
+    trace: bool,
+}
+
+impl Arm for SimArm<'_> {
+    fn reading(&mut self) -> Result<(Joints, Option<String>), String> {
+        Ok((self.cell.joints(), None))
+    }
+
+    fn execute(&mut self, m: &MotionCommand) -> Result<(), String> {
+        self.cell.command_arm(m.id, &m.waypoints, m.duration).map_err(|e| e.to_string())?;
+        if self.trace {
+            eprintln!("sim trace: {}", describe_motion(m));
+        }
+        Ok(())
+    }
+
+    fn stop(&mut self) -> Result<(), String> {
+        self.cell.stop_arm();
+        Ok(())
+    }
+}
+
+impl SimStage {
     /// Builds and settles the scene.
-    pub fn open(s: &SimSettings) -> eyre::Result<Self> {
-        let layout = CellLayout::from_yaml_file(&s.layout).map_err(|e| eyre::eyre!("{e}"))?;
-        let robot = RobotSettings::from_file(&s.robot).map_err(|e| eyre::eyre!("{e}"))?;
+    pub fn open(s: SimSettings) -> eyre::Result<Self> {
+        let layout = CellLayout::from_yaml_file(&s.layout)?;
         if !(s.period.is_finite() && s.period > 0.0 && s.period <= 1.0) {
             eyre::bail!("sim period must be in (0, 1] s, got {}", s.period);
         }
-        let scenario = Scenario::named(&s.scenario, s.seed, s.garment.as_deref()).map_err(|e| eyre::eyre!("{e}"))?;
-        let cell = scenario.build(&layout).map_err(|e| eyre::eyre!("{e}"))?;
+        let scenario = Scenario::named(&s.scenario, s.seed, s.garment.as_deref())?;
+        let cell = scenario.build(&layout)?;
         eprintln!(
             "sim: scene {} (seed {}) with {} ready at t = {:.2} s",
             s.scenario,
@@ -96,48 +184,29 @@ impl SimNode {
         Ok(Self {
             next_frame: cell.time(),
             cell,
-            robot,
+            robot: s.robot,
             period: s.period,
             lift_height: s.lift_height,
             frames: 0,
             noise: Rng::new(s.seed ^ 0xD435),
-            refused: None,
+            gate: ArmGate::default(),
             gripper_error: None,
             logged: String::new(),
             trace: std::env::var_os("GARMENTFLOW_SIM_TRACE").is_some(),
         })
     }
 
-    fn execute(&mut self, command: Command) -> Result<(), String> {
-        match command {
-            Command::Stop => {
-                self.cell.stop_arm();
-                Ok(())
-            }
-            Command::Gripper(_) => Err("a gripper command on robot_command".into()),
-            Command::Motion(m) => {
-                let joints = self.cell.joints();
-                if let Err(reason) = check_motion(&self.robot, &m, &joints, None) {
-                    self.refused = Some((m.id, reason.clone()));
-                    return Err(format!("command {} refused: {reason}", m.id));
-                }
-                self.cell.command_arm(m.id, &m.waypoints, m.duration).map_err(|e| e.to_string())?;
-                if self.trace {
-                    eprintln!("sim trace: {}", describe_motion(&m));
-                }
-                self.refused = None;
-                Ok(())
-            }
-        }
-    }
-
     fn send_states(&self, out: &mut Outbox) {
         let arm = self.cell.arm_reading();
-        let m = robot_state_metadata(arm.command_id, arm.busy, &None, &self.refused);
-        out.send("robot_state", m, Payload::F64(arm.joints.to_vec()));
+        let refused = self.gate.refused.clone();
+        let state = RobotState { joints: arm.joints, busy: arm.busy, command_id: arm.command_id, fault: None, refused };
+        let (m, p) = robot_state_message(&state);
+        out.send("robot_state", m, p);
         let g = self.cell.gripper_reading();
-        let m = state_metadata(g.command_id, g.busy, &self.gripper_error);
-        out.send("gripper_state", m, Payload::F64(vec![g.width]));
+        let state =
+            GripperState { width: g.width, busy: g.busy, command_id: g.command_id, fault: self.gripper_error.clone() };
+        let (m, p) = gripper_state_message(&state);
+        out.send("gripper_state", m, p);
     }
 
     fn send_frame(&mut self, out: &mut Outbox) {
@@ -155,14 +224,16 @@ impl SimNode {
         let hangs = self.cell.hang_outcomes();
         let hung = hangs.iter().any(|h| h.success);
         let on_rod = hangs.iter().map(|h| h.on_rod).sum::<usize>();
-        let mut m = MetadataParameters::new();
-        m.insert("sim_time".into(), Parameter::Float(self.cell.time()));
-        m.insert("held_vertices".into(), Parameter::Integer(g.held_vertices as i64));
-        m.insert("on_region".into(), Parameter::Bool(g.on_region));
-        m.insert("lifted".into(), Parameter::Float(g.lifted));
-        m.insert("grasped".into(), Parameter::Bool(g.success));
-        m.insert("hung".into(), Parameter::Bool(hung));
-        out.send("outcome", m, Payload::U8(Vec::new()));
+        let outcome = Outcome {
+            sim_time: self.cell.time(),
+            held_vertices: g.held_vertices as i64,
+            on_region: g.on_region,
+            lifted: g.lifted,
+            grasped: g.success,
+            hung,
+        };
+        let (m, p) = outcome_message(&outcome);
+        out.send("outcome", m, p);
         let line = match (g.held_vertices, hung) {
             (_, true) => "a garment hangs on the peg".to_string(),
             (0, false) if on_rod > 0 => format!("nothing held; {on_rod} vertices on the rod, not resting yet"),
@@ -187,17 +258,18 @@ impl SimNode {
     }
 }
 
-impl Stage for SimNode {
+impl Stage for SimStage {
     fn on_input(&mut self, id: &str, m: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
         match id {
             "robot_command" => {
-                let command = parse_robot_command(m, data)?;
-                if let Err(e) = self.execute(command) {
+                let command = read_robot_command(m, data)?;
+                let mut arm = SimArm { cell: &mut self.cell, trace: self.trace };
+                if let Err(e) = self.gate.command(&self.robot.model, &self.robot.envelope, command, &mut arm) {
                     eprintln!("warning: sim robot: {e}");
                 }
             }
             "gripper_command" => {
-                let c = parse_gripper_command(m, data)?;
+                let c = read_gripper_command(m, data)?;
                 self.gripper_error = self.cell.command_gripper(c.id, c.width, c.force).err().map(|e| e.to_string());
             }
             "tick" => {

@@ -1,5 +1,5 @@
-//! The `camera` node's replay source: a folder of recorded depth frames (and, optionally, the
-//! RGB frames taken with them), one frame per `tick`.
+//! The `camera` node: a folder of recorded depth frames (and, optionally, the RGB frames taken
+//! with them) played one frame per `tick`.
 //!
 //! Layout: `<dir>/depth/<frame>.png` (16-bit) and optionally `<dir>/rgb/<frame>.png` (8-bit RGB);
 //! frames play in file-name order and `<frame>` becomes the `frame_id`. A real D435i is the
@@ -12,8 +12,45 @@ use garmentflow_camera::read_depth_png;
 use garmentflow_types::png_io::{read_png, Channels, Samples};
 use garmentflow_types::{CameraModel, InputError};
 
-use crate::message::{depth_metadata, Outbox, Payload, ENCODING};
-use crate::Stage;
+use crate::args::CameraArg;
+use crate::message::{depth_metadata, ENCODING};
+use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage};
+
+/// The node's declaration.
+pub struct CameraNode;
+
+/// Arguments of `garmentflow node camera`.
+#[derive(clap::Args, Debug)]
+pub struct CameraArgs {
+    /// The recording folder to replay (depth/*.png, optional rgb/*.png).
+    #[arg(long)]
+    frames: PathBuf,
+    #[command(flatten)]
+    camera: CameraArg,
+    /// Replay in a loop rather than once.
+    #[arg(long = "loop")]
+    looping: bool,
+    /// Timestamp step between replayed frames, milliseconds.
+    #[arg(long, default_value_t = 66)]
+    period_ms: i64,
+}
+
+impl Node for CameraNode {
+    const NAME: &'static str = "camera";
+    const ABOUT: &'static str = "A recorded camera: one depth frame (and its RGB frame) per tick.";
+    const INPUTS: &'static [Port] = &[Port { name: "tick", payload: "timer", about: "sends the next frame" }];
+    const OUTPUTS: &'static [Port] = &[
+        Port { name: "image", payload: "UInt8 W×H×3", about: "RGB, `encoding: rgb8` (when the recording has it)" },
+        Port { name: "depth", payload: "UInt16 W×H", about: "raw depth, `encoding: mono16`" },
+    ];
+    type Args = CameraArgs;
+
+    fn build(args: CameraArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
+        let camera = args.camera.load(ctx)?;
+        let replay = ReplayCamera::open(&ctx.path(&args.frames), camera, args.looping, args.period_ms * 1_000_000)?;
+        Ok(Launch::Stage(Box::new(replay)))
+    }
+}
 
 /// One recorded frame on disk.
 #[derive(Debug, Clone)]
@@ -90,7 +127,7 @@ impl Stage for ReplayCamera {
         let frame = self.frames[self.played % self.frames.len()].clone();
         let result = self.emit(&frame, out);
         self.played += 1;
-        result.map_err(|e| eyre::eyre!("{e}"))
+        Ok(result?)
     }
 
     fn finished(&self) -> bool {

@@ -1,0 +1,56 @@
+//! One robot-command path for every arm: the robot node (a UR over URScript) and the sim node
+//! (the simulated cell's arm) both take a `robot_command` through [`ArmGate::command`], so the
+//! motion gate, the refusal bookkeeping and the reply are the same whichever arm moves.
+
+use garmentflow_executive::{Command, MotionCommand};
+use garmentflow_motion::{check_motion, Envelope, Joints, Motion, UrModel};
+
+/// What the command path needs of an arm.
+pub trait Arm {
+    /// The measured joints and the fault the arm reports, if any, when a motion arrives.
+    fn reading(&mut self) -> Result<(Joints, Option<String>), String>;
+    /// Starts a motion that passed the gate.
+    fn execute(&mut self, m: &MotionCommand) -> Result<(), String>;
+    /// Stops the arm where it is.
+    fn stop(&mut self) -> Result<(), String>;
+}
+
+/// The refusal and acceptance bookkeeping of one arm's commands.
+#[derive(Debug, Default)]
+pub struct ArmGate {
+    /// The last refused motion and why, until the next accepted one (reported beside the state,
+    /// not as a fault: the arm can still move).
+    pub refused: Option<(u64, String)>,
+    /// The last motion the arm accepted.
+    pub accepted: u64,
+}
+
+impl ArmGate {
+    /// Carries out `command` on `arm`: a stop at once; a motion only after it passes the gate
+    /// (`model`, `envelope`) from the arm's measured joints, else it is recorded as refused.
+    pub fn command(
+        &mut self,
+        model: &UrModel,
+        envelope: &Envelope,
+        command: Command,
+        arm: &mut dyn Arm,
+    ) -> Result<(), String> {
+        match command {
+            Command::Stop => arm.stop(),
+            Command::Gripper(_) => Err("a gripper command on robot_command".into()),
+            Command::Motion(m) => {
+                let (joints, fault) = arm.reading()?;
+                let motion = Motion { waypoints: &m.waypoints, duration: m.duration, flange: &m.flange };
+                if let Err(refusal) = check_motion(model, envelope, motion, &joints, fault.as_deref()) {
+                    let reason = refusal.to_string();
+                    self.refused = Some((m.id, reason.clone()));
+                    return Err(format!("command {} refused: {reason}", m.id));
+                }
+                arm.execute(&m)?;
+                self.accepted = m.id;
+                self.refused = None;
+                Ok(())
+            }
+        }
+    }
+}

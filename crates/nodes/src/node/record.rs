@@ -1,0 +1,34 @@
+//! The `record` node: every input it is wired, as one MCAP channel each ([`crate::recording`]).
+
+use std::path::PathBuf;
+
+use crate::recording::Recorder;
+use crate::runtime::{BuildContext, Launch, Node, Port};
+
+/// The node's declaration.
+pub struct RecordNode;
+
+/// Arguments of `garmentflow node record`.
+#[derive(clap::Args, Debug)]
+pub struct RecordArgs {
+    /// The MCAP file to write.
+    #[arg(long)]
+    output: PathBuf,
+    /// A dataflow file to attach to the recording.
+    #[arg(long)]
+    dataflow: Option<PathBuf>,
+}
+
+impl Node for RecordNode {
+    const NAME: &'static str = "record";
+    const ABOUT: &'static str = "Records every input to an MCAP file (input `<node>.<output>` becomes topic `<node>/<output>`).";
+    const INPUTS: &'static [Port] =
+        &[Port { name: "*", payload: "any", about: "any output, wired as `<node>.<output>: <node>/<output>`" }];
+    const OUTPUTS: &'static [Port] = &[];
+    type Args = RecordArgs;
+
+    fn build(args: RecordArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
+        let dataflow = args.dataflow.map(|d| ctx.path(&d));
+        Ok(Launch::Stage(Box::new(Recorder::create(&ctx.path(&args.output), dataflow.as_deref())?)))
+    }
+}
