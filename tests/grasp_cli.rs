@@ -227,9 +227,66 @@ fn the_learned_models_perceive_a_simulated_frame_from_its_depth() {
         assert_eq!(out.status.code(), Some(1), "{extra:?}: {e}");
         assert!(e.contains(needle), "'{needle}' missing from: {e}");
     };
-    fails(&[], "needs the region: --mask or --model");
+    fails(&[], "needs the region: --mask, --model or --profile");
     fails(&["--strategy", "predicted-point"], "needs --point-model");
     fails(&["--model", "nowhere.onnx"], "nowhere.json");
     // A segmenter is not a point model: the sidecar's format says so.
     fails(&["--strategy", "predicted-point-o", "--point-model", &model], "collar-mobilenetv2-240x320");
+}
+
+#[test]
+fn a_region_profile_chooses_the_segmenter_the_strategy_and_the_parameters() {
+    let s = Scratch::new("profile");
+    let (d, m, c) = scene(&s, 18..30, bumpy);
+    // The mask-files variant finds `<dir>/<frame>.png`, the frame named by the depth file.
+    std::fs::create_dir_all(s.path("masks")).unwrap();
+    std::fs::copy(&m, s.path("masks/depth.png")).unwrap();
+    let profile = |name: &str, extra: &str| {
+        let p = s.path(name);
+        std::fs::write(&p, format!("region: collar\nsegmenter:\n  variant: mask-files\n  dir: masks\n{extra}"))
+            .unwrap();
+        p
+    };
+    let run = |args: &[&std::ffi::OsStr]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+            .arg("grasp")
+            .arg("--depth")
+            .arg(&d)
+            .arg("--camera")
+            .arg(&c)
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{args:?}: {}", stderr(&out));
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let by_mask = run(&["--mask".as_ref(), m.as_os_str()]);
+    let plain = profile("plain.yaml", "");
+    assert_eq!(run(&["--profile".as_ref(), plain.as_os_str()]), by_mask, "a profile of defaults is the defaults");
+
+    // The profile's strategy and parameters replace the defaults; --strategy still wins.
+    let centroid = profile("centroid.yaml", "surface_variation:\n  strategy: centroid\n");
+    let by_centroid = run(&["--mask".as_ref(), m.as_os_str(), "--strategy".as_ref(), "centroid".as_ref()]);
+    assert_eq!(run(&["--profile".as_ref(), centroid.as_os_str()]), by_centroid);
+    let overridden = run(&["--profile".as_ref(), centroid.as_os_str(), "--strategy".as_ref(), "ours".as_ref()]);
+    assert_eq!(overridden, by_mask);
+    let few = profile("few.yaml", "surface_variation:\n  candidates: 5\n");
+    let j: serde_json::Value =
+        serde_json::from_str(&run(&["--profile".as_ref(), few.as_os_str(), "--debug".as_ref()])).unwrap();
+    assert_eq!(j["debug"]["candidates"].as_array().unwrap().len(), 5, "the profile's candidates");
+
+    // An HSV profile needs the RGB image, and says so.
+    let hsv = s.path("hsv.yaml");
+    std::fs::write(&hsv, "region: collar\nsegmenter:\n  variant: hsv\n").unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["grasp", "--depth"])
+        .arg(&d)
+        .arg("--camera")
+        .arg(&c)
+        .arg("--profile")
+        .arg(&hsv)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("needs the RGB image (--rgb)"), "{}", stderr(&out));
 }

@@ -1,8 +1,10 @@
 //! `garmentflow grasp`: the perception pipeline on one frame, printed as one JSON object.
 //!
-//! The region comes from a mask file (`--mask`) or from the learned U-Net run on the depth image
-//! (`--model`); the Predicted-Point baselines (`--strategy predicted-point|predicted-point-o`)
-//! take the point model's prediction (`--point-model`) instead of a region.
+//! The region comes from a mask file (`--mask`), from the learned U-Net run on the depth image
+//! (`--model`), or from a region profile's segmenter (`--profile`, which also gives the strategy
+//! and the pipeline's parameters, as the dataflow's nodes use them); the Predicted-Point
+//! baselines (`--strategy predicted-point|predicted-point-o`) take the point model's prediction
+//! (`--point-model`) instead of a region.
 //!
 //! Exit status: 0 with the JSON on stdout; 2 with `error: <reason>` when the scene allows no grasp;
 //! 1 with `error: <file>: <problem>` when an input cannot be read or does not fit the others.
@@ -13,10 +15,13 @@ use std::process::ExitCode;
 
 use clap::Args;
 use garmentflow_camera::load_depth_frame;
+use garmentflow_config::segmenter::{RegionSegmenter, SegmenterInput};
+use garmentflow_config::RegionProfile;
 use garmentflow_perception::{GraspEstimate, GraspParams, GraspPose, PointGrasp, PointOrientation, Strategy};
 use garmentflow_segmenter::onnx::OnnxSegmenter;
 use garmentflow_segmenter::point::{OnnxPointModel, PredictedPoint};
 use garmentflow_segmenter::{MaskFile, Segmenter};
+use garmentflow_types::png_io::{read_png, Channels, Samples};
 use garmentflow_types::Mask;
 use serde::Serialize;
 
@@ -36,13 +41,22 @@ pub struct GraspArgs {
     /// The Predicted-Point baselines' point model (`.onnx` and sidecar), for their strategies.
     #[arg(long, value_name = "P.onnx")]
     point_model: Option<PathBuf>,
+    /// A region profile (config/regions/<region>.yaml): its segmenter finds the region when
+    /// neither --mask nor --model is given, and its strategy (unless --strategy) and pipeline
+    /// parameters are used instead of the defaults.
+    #[arg(long, value_name = "P.yaml")]
+    profile: Option<PathBuf>,
+    /// The RGB PNG taken with the depth (8-bit RGB), for a profile whose segmenter is `hsv`.
+    #[arg(long, value_name = "I.png")]
+    rgb: Option<PathBuf>,
     /// Camera YAML (ROS calibration format, plus depth_scale and extrinsics).
     #[arg(long, value_name = "C.yaml")]
     camera: PathBuf,
     /// Grasp strategy: ours, only-centering, only-surface-variation, centroid, or the baselines
-    /// predicted-point (top-down) and predicted-point-o (PCA orientation).
-    #[arg(long, default_value = "ours", value_parser = parse_strategy_name)]
-    strategy: String,
+    /// predicted-point (top-down) and predicted-point-o (PCA orientation). Default: the
+    /// profile's, else ours.
+    #[arg(long, value_parser = parse_strategy_name)]
+    strategy: Option<String>,
     /// Seed for the only-centering draw.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -67,26 +81,39 @@ pub fn run(args: &GraspArgs) -> ExitCode {
         Ok(frame) => frame,
         Err(e) => return fail(1, &e.to_string()),
     };
-    let report = if let Some(orientation) = PointOrientation::from_name(&args.strategy) {
+    let profile = match args.profile.as_deref().map(RegionProfile::from_file).transpose() {
+        Ok(profile) => profile,
+        Err(e) => return fail(1, &e.to_string()),
+    };
+    let params = profile.as_ref().map_or_else(GraspParams::default, |p| p.grasp.clone());
+    let strategy_name = match (&args.strategy, &profile) {
+        (Some(name), _) => name.clone(),
+        (None, Some(p)) => p.strategy.name().to_string(),
+        (None, None) => "ours".to_string(),
+    };
+    let report = if let Some(orientation) = PointOrientation::from_name(&strategy_name) {
         let Some(path) = &args.point_model else {
-            return fail(1, &format!("--strategy {} needs --point-model", args.strategy));
+            return fail(1, &format!("--strategy {strategy_name} needs --point-model"));
         };
         let predicted = match OnnxPointModel::open(path, args.threads).and_then(|mut m| m.predict(&frame.depth)) {
             Ok(Some(p)) => p,
             Ok(None) => return fail(2, &format!("{}: the point model found no tag", path.display())),
             Err(e) => return fail(1, &e.to_string()),
         };
-        match PointGrasp::compute(&frame.depth, &frame.camera, predicted.pixel, orientation, &GraspParams::default()) {
-            Ok(g) => serde_json::to_string(&PointReport::new(&args.strategy, &predicted, &g)),
+        match PointGrasp::compute(&frame.depth, &frame.camera, predicted.pixel, orientation, &params) {
+            Ok(g) => serde_json::to_string(&PointReport::new(&strategy_name, &predicted, &g)),
             Err(reason) => return fail(2, &reason.to_string()),
         }
     } else {
-        let strategy = Strategy::from_name(&args.strategy, args.seed).expect("validated by the argument parser");
-        let mask = match region_mask(args, &frame.depth) {
+        let strategy = match (&args.strategy, &profile) {
+            (None, Some(p)) => p.strategy,
+            _ => Strategy::from_name(&strategy_name, args.seed).expect("validated by the argument parser"),
+        };
+        let mask = match region_mask(args, profile.as_ref(), &frame.depth, &strategy_name) {
             Ok(mask) => mask,
             Err(e) => return fail(1, &e),
         };
-        match GraspEstimate::compute(&frame.depth, &mask, &frame.camera, strategy, &GraspParams::default()) {
+        match GraspEstimate::compute(&frame.depth, &mask, &frame.camera, strategy, &params) {
             Ok(estimate) => serde_json::to_string(&GraspReport::new(&estimate, args.debug)),
             Err(reason) => return fail(2, &reason.to_string()),
         }
@@ -99,14 +126,41 @@ pub fn run(args: &GraspArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-/// The region: the mask file, or the U-Net's segmentation of the depth.
-fn region_mask(args: &GraspArgs, depth: &garmentflow_types::DepthImage) -> Result<Mask, String> {
-    match (&args.mask, &args.model) {
-        (Some(mask), _) => MaskFile::new(mask).segment(depth).map_err(|e| e.to_string()),
-        (None, Some(model)) => {
+/// The region: the mask file, the U-Net's segmentation of the depth, or the profile's segmenter.
+fn region_mask(
+    args: &GraspArgs,
+    profile: Option<&RegionProfile>,
+    depth: &garmentflow_types::DepthImage,
+    strategy: &str,
+) -> Result<Mask, String> {
+    match (&args.mask, &args.model, profile) {
+        (Some(mask), _, _) => MaskFile::new(mask).segment(depth).map_err(|e| e.to_string()),
+        (None, Some(model), _) => {
             OnnxSegmenter::open(model, args.threads).and_then(|mut m| m.segment(depth)).map_err(|e| e.to_string())
         }
-        (None, None) => Err(format!("--strategy {} needs the region: --mask or --model", args.strategy)),
+        (None, None, Some(profile)) => {
+            let mut segmenter = RegionSegmenter::open(profile, Some(args.threads)).map_err(|e| e.to_string())?;
+            match segmenter.input() {
+                SegmenterInput::Depth => {
+                    let frame = args.depth.file_stem().unwrap_or_default().to_string_lossy();
+                    segmenter.segment_depth(&frame, depth).map_err(|e| e.to_string())
+                }
+                SegmenterInput::Rgb => {
+                    let Some(rgb) = &args.rgb else {
+                        return Err("the profile's segmenter is hsv: it needs the RGB image (--rgb)".to_string());
+                    };
+                    let image = read_png(rgb).map_err(|e| e.to_string())?;
+                    let Samples::U8(pixels) = image.samples else {
+                        return Err(format!("{}: the RGB image must be 8-bit", rgb.display()));
+                    };
+                    if image.channels != Channels::Rgb || (image.width, image.height) != (depth.width, depth.height) {
+                        return Err(format!("{}: the RGB image must be 8-bit RGB of the depth's size", rgb.display()));
+                    }
+                    segmenter.segment_rgb(&pixels, image.width, image.height).map_err(|e| e.to_string())
+                }
+            }
+        }
+        (None, None, None) => Err(format!("--strategy {strategy} needs the region: --mask, --model or --profile")),
     }
 }
 
