@@ -1,6 +1,6 @@
-//! `garmentflow`: one binary for the cell. Subcommands run the perception pipeline on files and,
-//! as the project grows, host the dataflow's nodes (`garmentflow node <name>`), so that one binary
-//! is linked instead of one per node.
+//! `garmentflow`: one binary for the cell. Subcommands run the perception pipeline on files,
+//! host the dataflow's nodes (`garmentflow node <name>`), run the simulated cell and the benchmarks,
+//! so that one binary is linked instead of one per node.
 
 mod commands;
 
