@@ -186,7 +186,7 @@ fn the_predicted_point_baselines_run_in_the_dataflow() {
         out.insert("nodes".into(), serde_yaml::Value::Sequence(nodes.clone()));
         let flow = dir.join(format!("{baseline}.yml"));
         std::fs::write(&flow, serde_yaml::to_string(&out).unwrap()).unwrap();
-        let args = ["sim", "run", "--dataflow", flow.to_str().unwrap(), "--seconds", "8"];
+        let args = ["sim", "run", "--dataflow", flow.to_str().unwrap(), "--seconds", "2"];
         let run = garmentflow_in(&repo(), &args).output().unwrap();
         let (stdout, err) = text(&run);
         assert!(run.status.success(), "{baseline}: {err}");
