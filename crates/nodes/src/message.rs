@@ -188,13 +188,24 @@ pub fn read_mask(metadata: &MetadataParameters, data: &DoraArray) -> eyre::Resul
         .ok_or_else(|| eyre::eyre!("mask holds {} values but metadata says {w}x{h}", values.len()))
 }
 
-/// A mask as a `mono8` payload (0 / 255) with its metadata.
-pub fn mask_message(mask: &Mask, upstream: &MetadataParameters) -> (MetadataParameters, Payload) {
+/// A mask's metadata: the upstream frame's keys, its size and `encoding: mono8`.
+pub fn mask_metadata(mask: &Mask, upstream: &MetadataParameters) -> MetadataParameters {
     let mut m = frame_metadata(upstream);
     m.insert(WIDTH.into(), Parameter::Integer(mask.width as i64));
     m.insert(HEIGHT.into(), Parameter::Integer(mask.height as i64));
     m.insert(ENCODING.into(), Parameter::String("mono8".into()));
-    (m, Payload::U8(mask.data.iter().map(|&b| if b != 0 { 255 } else { 0 }).collect()))
+    m
+}
+
+/// Sends `mask` as a `mono8` frame (0 / 255) with `metadata`, written in place.
+pub fn send_mask(out: &mut Outbox, output: &str, metadata: MetadataParameters, mask: &Mask) {
+    let filled = out.send_frame::<u8, std::convert::Infallible>(output, metadata, mask.data.len(), |px| {
+        for (p, &b) in px.iter_mut().zip(&mask.data) {
+            *p = if b != 0 { 255 } else { 0 };
+        }
+        Ok(())
+    });
+    let Ok(()) = filled;
 }
 
 /// Reads a UInt8 payload (an RGB image, a mask).

@@ -6,7 +6,11 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use dora_node_api::{DoraArray, DoraNode, Event, EventStream, IntoArrow, MetadataParameters, Parameter};
+use dora_node_api::arrow_utils::ipc_encode::PreparedIpc;
+use dora_node_api::metadata::{FRAMING, FRAMING_ARROW_IPC};
+use dora_node_api::{
+    DataSample, DoraArray, DoraNode, Event, EventStream, IntoArrow, MetadataParameters, Parameter, SampleAllocator,
+};
 
 /// A node's behaviour: one input in, outputs into the outbox.
 pub trait Stage {
@@ -56,20 +60,179 @@ impl Payload {
     }
 }
 
+/// The pixel types a frame is written in place as.
+pub trait FrameElement: bytemuck::Pod + Default {
+    /// The frame as a payload, when it is not written in place.
+    fn payload(values: Vec<Self>) -> Payload;
+    /// `len` values that differ from their neighbours, to find where a frame's pixels lie in
+    /// its Arrow IPC stream.
+    fn pattern(len: usize) -> Vec<Self>;
+}
+
+impl FrameElement for u8 {
+    fn payload(values: Vec<u8>) -> Payload {
+        Payload::U8(values)
+    }
+    fn pattern(len: usize) -> Vec<u8> {
+        (0..len).map(|i| (i % 251) as u8).collect()
+    }
+}
+
+impl FrameElement for u16 {
+    fn payload(values: Vec<u16>) -> Payload {
+        Payload::U16(values)
+    }
+    fn pattern(len: usize) -> Vec<u16> {
+        (0..len).map(|i| (i % 65_521) as u16).collect()
+    }
+}
+
+/// Where a frame's pixels go in the Arrow IPC stream dora sends: the bytes before and after them
+/// depend only on the array's type and length (the schema and the record batch's buffer table),
+/// so they are computed once per kind of frame and the pixels are written between them.
+#[derive(Debug, Clone)]
+struct FrameLayout {
+    element: &'static str,
+    len: usize,
+    header: Vec<u8>,
+    pixel_bytes: usize,
+    trailer: Vec<u8>,
+}
+
+impl FrameLayout {
+    /// The layout of a `len`-element array of `T`, as dora's own encoder writes it.
+    fn of<T: FrameElement>(len: usize) -> Option<Self> {
+        let pattern = T::pattern(len);
+        let bytes: Vec<u8> = bytemuck::cast_slice(&pattern).to_vec();
+        let prepared = PreparedIpc::new(&T::payload(pattern).into_arrow())?;
+        let mut stream = vec![0u8; prepared.byte_len()];
+        prepared.encode_into(&mut stream).ok()?;
+        // Arrow places every body buffer 64-aligned (8 is enough to find it).
+        let last = stream.len().checked_sub(bytes.len())?;
+        let body = (0..=last).step_by(8).find(|&o| stream[o..o + bytes.len()] == bytes[..])?;
+        Some(Self {
+            element: std::any::type_name::<T>(),
+            len,
+            header: stream[..body].to_vec(),
+            pixel_bytes: bytes.len(),
+            trailer: stream[body + bytes.len()..].to_vec(),
+        })
+    }
+
+    /// Where the pixels go.
+    fn body(&self) -> std::ops::Range<usize> {
+        self.header.len()..self.header.len() + self.pixel_bytes
+    }
+
+    /// The whole stream's length.
+    fn total(&self) -> usize {
+        self.header.len() + self.pixel_bytes + self.trailer.len()
+    }
+}
+
+/// Writes frames straight into dora's output samples (shared memory for large payloads).
+struct FrameWriter {
+    allocator: SampleAllocator,
+    layouts: Vec<FrameLayout>,
+}
+
+impl FrameWriter {
+    /// A sample for a `len`-element frame of `T`, its stream written but for the pixels, and
+    /// where the pixels go; None when the frame cannot be written in place.
+    fn sample<T: FrameElement>(&mut self, len: usize) -> Option<(DataSample, std::ops::Range<usize>)> {
+        let element = std::any::type_name::<T>();
+        let at = match self.layouts.iter().position(|l| l.element == element && l.len == len) {
+            Some(at) => at,
+            None => {
+                self.layouts.push(FrameLayout::of::<T>(len)?);
+                self.layouts.len() - 1
+            }
+        };
+        let layout = &self.layouts[at];
+        let mut sample = self.allocator.allocate(layout.total()).ok()?;
+        let body = layout.body();
+        sample[..body.start].copy_from_slice(&layout.header);
+        sample[body.end..].copy_from_slice(&layout.trailer);
+        Some((sample, body))
+    }
+}
+
+/// One queued output.
+pub enum Outgoing {
+    /// A payload dora encodes when it is sent (one copy into its sample).
+    Array(String, MetadataParameters, Payload),
+    /// A frame already written into the sample it travels in.
+    InPlace(String, MetadataParameters, DataSample),
+}
+
 /// Outputs produced while handling one input.
-#[derive(Debug, Default)]
+#[derive(Default)]
 pub struct Outbox {
-    items: Vec<(String, MetadataParameters, Payload)>,
+    items: Vec<Outgoing>,
+    frames: Option<FrameWriter>,
+}
+
+impl std::fmt::Debug for Outbox {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Outbox").field("queued", &self.items.len()).finish_non_exhaustive()
+    }
 }
 
 impl Outbox {
-    /// Queues an output.
-    pub fn send(&mut self, output: &str, metadata: MetadataParameters, payload: Payload) {
-        self.items.push((output.to_string(), metadata, payload));
+    /// An outbox that writes frames ([`Outbox::send_frame`]) straight into `allocator`'s samples.
+    pub fn writing_into(allocator: SampleAllocator) -> Self {
+        Self { items: Vec::new(), frames: Some(FrameWriter { allocator, layouts: Vec::new() }) }
     }
 
-    /// Takes the queued outputs.
+    /// Queues an output.
+    pub fn send(&mut self, output: &str, metadata: MetadataParameters, payload: Payload) {
+        self.items.push(Outgoing::Array(output.to_string(), metadata, payload));
+    }
+
+    /// Queues a frame of `len` pixels that `fill` writes: under dora straight into the
+    /// shared-memory sample it will travel in, so sending copies nothing, with the Arrow type
+    /// (UInt8 / UInt16) and metadata any dora node expects; in process into a vector.
+    pub fn send_frame<T: FrameElement, E>(
+        &mut self,
+        output: &str,
+        metadata: MetadataParameters,
+        len: usize,
+        fill: impl FnOnce(&mut [T]) -> Result<(), E>,
+    ) -> Result<(), E> {
+        if let Some((mut sample, body)) = self.frames.as_mut().and_then(|w| w.sample::<T>(len)) {
+            // The pixels are 64-aligned inside the sample; a sample that is not aligned itself
+            // takes the copying path below.
+            if let Ok(pixels) = bytemuck::try_cast_slice_mut::<u8, T>(&mut sample[body]) {
+                fill(pixels)?;
+                self.items.push(Outgoing::InPlace(output.to_string(), metadata, sample));
+                return Ok(());
+            }
+        }
+        let mut values = vec![T::default(); len];
+        fill(&mut values)?;
+        self.send(output, metadata, T::payload(values));
+        Ok(())
+    }
+
+    /// Takes the queued outputs as payloads (a frame written in place is read back out of its
+    /// sample: for tests and tools, not the send path).
     pub fn drain(&mut self) -> impl Iterator<Item = (String, MetadataParameters, Payload)> + '_ {
+        self.items.drain(..).filter_map(|item| match item {
+            Outgoing::Array(output, m, p) => Some((output, m, p)),
+            Outgoing::InPlace(output, m, sample) => {
+                let array = dora_node_api::arrow_utils::decode_arrow_ipc(&sample).ok()?;
+                let payload = if let Ok(v) = <&[u16]>::try_from(&array) {
+                    Payload::U16(v.to_vec())
+                } else {
+                    Payload::U8(<&[u8]>::try_from(&array).ok()?.to_vec())
+                };
+                Some((output, m, payload))
+            }
+        })
+    }
+
+    /// Takes the queued outputs as they are sent.
+    pub fn drain_outgoing(&mut self) -> impl Iterator<Item = Outgoing> + '_ {
         self.items.drain(..)
     }
 }
@@ -235,9 +398,16 @@ fn build_of<N: Node>(matches: &clap::ArgMatches, ctx: &BuildContext) -> eyre::Re
     N::build(args, ctx)
 }
 
+/// Set to `1`, frames are sent through dora's own encoder, one copy each, instead of being written
+/// in place (to compare the two; `garmentflow latency` measures them).
+pub const COPY_FRAMES: &str = "GARMENTFLOW_COPY_FRAMES";
+
 /// Runs `stage` on the node's events until the dataflow stops, sending whatever it produces.
 pub fn run_stage(mut stage: Box<dyn Stage>, mut node: DoraNode, mut events: EventStream) -> eyre::Result<()> {
-    let mut out = Outbox::default();
+    let mut out = match std::env::var(COPY_FRAMES).as_deref() {
+        Ok("1") => Outbox::default(),
+        _ => Outbox::writing_into(node.sample_allocator()),
+    };
     let mut stopping = false;
     loop {
         // A stop can arrive before inputs already queued: keep handling them until the stream
@@ -249,8 +419,8 @@ pub fn run_stage(mut stage: Box<dyn Stage>, mut node: DoraNode, mut events: Even
                 if let Err(e) = stage.on_input(id.as_str(), &metadata.parameters, &data, &mut out) {
                     eprintln!("warning: {} input `{id}`: {e:#}", node.id());
                 }
-                for (output, params, payload) in out.drain() {
-                    send(&mut node, output, params, payload)?;
+                for item in out.drain_outgoing() {
+                    send_outgoing(&mut node, item)?;
                 }
                 if stage.finished() {
                     linger(&mut events);
@@ -260,9 +430,9 @@ pub fn run_stage(mut stage: Box<dyn Stage>, mut node: DoraNode, mut events: Even
             Event::Stop(_) if !stopping => {
                 stopping = true;
                 stage.on_stop(&mut out);
-                for (output, params, payload) in out.drain() {
+                for item in out.drain_outgoing() {
                     // The daemon may already refuse outputs while stopping; that is not an error.
-                    if let Err(e) = send(&mut node, output, params, payload) {
+                    if let Err(e) = send_outgoing(&mut node, item) {
                         eprintln!("warning: {} while stopping: {e:#}", node.id());
                     }
                 }
@@ -297,10 +467,29 @@ pub fn linger(events: &mut EventStream) {
 /// (Integer): a recorder's receive time minus it is the hop's latency (`garmentflow latency`).
 pub const SENT_NS: &str = "sent_ns";
 
-/// Sends one payload as output `output`, stamped with [`SENT_NS`].
-pub fn send(node: &mut DoraNode, output: String, mut params: MetadataParameters, payload: Payload) -> eyre::Result<()> {
+fn stamp(params: &mut MetadataParameters) {
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
     params.insert(SENT_NS.into(), Parameter::Integer(now.as_nanos() as i64));
+}
+
+/// Sends one queued output, stamped with [`SENT_NS`].
+pub fn send_outgoing(node: &mut DoraNode, item: Outgoing) -> eyre::Result<()> {
+    match item {
+        Outgoing::Array(output, params, payload) => send(node, output, params, payload),
+        Outgoing::InPlace(output, mut params, sample) => {
+            stamp(&mut params);
+            // The sample already holds a complete Arrow IPC stream: say so, as dora's own
+            // encoders do, and hand it over without a copy.
+            params.insert(FRAMING.into(), Parameter::String(FRAMING_ARROW_IPC.into()));
+            node.send_output_sample(output.into(), params, Some(sample))
+                .map_err(|e| eyre::eyre!("sending an output: {e}"))
+        }
+    }
+}
+
+/// Sends one payload as output `output`, stamped with [`SENT_NS`].
+pub fn send(node: &mut DoraNode, output: String, mut params: MetadataParameters, payload: Payload) -> eyre::Result<()> {
+    stamp(&mut params);
     let sent = match payload {
         Payload::U8(v) => node.send_output(output.into(), params, v.into_arrow()),
         Payload::U16(v) => node.send_output(output.into(), params, v.into_arrow()),
@@ -308,4 +497,62 @@ pub fn send(node: &mut DoraNode, output: String, mut params: MetadataParameters,
         Payload::F64(v) => node.send_output(output.into(), params, v.into_arrow()),
     };
     sent.map_err(|e| eyre::eyre!("sending an output: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use dora_node_api::arrow_utils::decode_arrow_ipc;
+
+    use super::*;
+
+    fn encoded(array: DoraArray) -> Vec<u8> {
+        let prepared = PreparedIpc::new(&array).unwrap();
+        let mut stream = vec![0u8; prepared.byte_len()];
+        prepared.encode_into(&mut stream).unwrap();
+        stream
+    }
+
+    #[test]
+    fn a_frame_written_in_place_is_the_stream_dora_would_encode() {
+        for len in [4096, 640 * 480] {
+            let depth: Vec<u16> = (0..len).map(|i| (i * 7919 % 65_536) as u16).collect();
+            let layout = FrameLayout::of::<u16>(len).unwrap();
+            let stream = [&layout.header[..], bytemuck::cast_slice(&depth), &layout.trailer[..]].concat();
+            assert_eq!(stream, encoded(depth.clone().into_arrow()), "{len} depth values");
+            assert_eq!(<&[u16]>::try_from(&decode_arrow_ipc(&stream).unwrap()).unwrap(), &depth[..]);
+
+            let mask: Vec<u8> = (0..len).map(|i| if i % 3 == 0 { 255 } else { 0 }).collect();
+            let layout = FrameLayout::of::<u8>(len).unwrap();
+            let stream = [&layout.header[..], &mask[..], &layout.trailer[..]].concat();
+            assert_eq!(stream, encoded(mask.clone().into_arrow()), "{len} mask values");
+        }
+    }
+
+    #[test]
+    fn frames_go_into_the_allocators_samples_and_read_back_as_sent() {
+        let mut out = Outbox::writing_into(SampleAllocator::heap());
+        let mut m = MetadataParameters::new();
+        m.insert("frame_id".into(), Parameter::String("f1".into()));
+        out.send_frame::<u16, ()>("depth", m.clone(), 6000, |px| {
+            px.iter_mut().enumerate().for_each(|(i, p)| *p = i as u16);
+            Ok(())
+        })
+        .unwrap();
+        out.send("pose", m.clone(), Payload::F64(vec![1.0]));
+        let queued: Vec<Outgoing> = out.drain_outgoing().collect();
+        assert!(matches!(&queued[0], Outgoing::InPlace(o, _, _) if o == "depth"), "the frame is written in place");
+        assert!(matches!(&queued[1], Outgoing::Array(o, _, _) if o == "pose"));
+
+        // Without an allocator (lockstep, tests) a frame is a plain payload; a failed fill sends nothing.
+        let mut plain = Outbox::default();
+        plain.send_frame::<u8, ()>("mask", m.clone(), 3, |px| Ok(px.copy_from_slice(&[0, 255, 0]))).unwrap();
+        assert!(plain.send_frame::<u8, &str>("mask", m.clone(), 3, |_| Err("unreadable")).is_err());
+        let sent: Vec<_> = plain.drain().collect();
+        assert_eq!(sent, vec![("mask".to_string(), m.clone(), Payload::U8(vec![0, 255, 0]))]);
+
+        let mut again = Outbox::writing_into(SampleAllocator::heap());
+        again.send_frame::<u16, ()>("depth", m.clone(), 5000, |px| Ok(px.fill(700))).unwrap();
+        let (_, _, payload) = again.drain().next().unwrap();
+        assert_eq!(payload, Payload::U16(vec![700; 5000]), "read back out of its sample");
+    }
 }

@@ -304,10 +304,18 @@ pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec
 
 /// Applies the D435i error model to metric depth and quantises it to raw units.
 pub fn sensor_depth(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rng: &mut Rng) -> Vec<u16> {
+    let mut raw = vec![0u16; metric.len()];
+    sensor_depth_into(camera, noise, metric, rng, &mut raw);
+    raw
+}
+
+/// [`sensor_depth`] written into `raw` (as long as `metric`; every value is written, so it may
+/// hold anything before), e.g. straight into the buffer the frame is sent in.
+pub fn sensor_depth_into(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rng: &mut Rng, raw: &mut [u16]) {
     let (w, h) = (camera.width as usize, camera.height as usize);
-    let mut raw = vec![0u16; w * h];
     let baseline_px = camera.fx * noise.baseline;
     for (k, &z) in metric.iter().enumerate() {
+        raw[k] = 0;
         if z <= 0.0 {
             continue;
         }
@@ -325,7 +333,6 @@ pub fn sensor_depth(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rn
         }
         raw[k] = (noisy / camera.depth_scale).round().clamp(1.0, u16::MAX as f64) as u16;
     }
-    raw
 }
 
 /// Renders what the camera sees now; `rng` draws the sensor noise.

@@ -81,6 +81,34 @@ pub fn decode_png(bytes: &[u8]) -> Result<DecodedPng, String> {
     Ok(DecodedPng { width: info.width, height: info.height, channels, samples })
 }
 
+/// Decodes a one-channel 16-bit PNG of `width × height` (a depth frame) straight into `out`
+/// (`width × height` values, e.g. the buffer the frame is sent in), refusing any other kind or
+/// size of image before a pixel is decoded.
+pub fn read_gray16_into(path: &Path, width: u32, height: u32, out: &mut [u16]) -> Result<(), InputError> {
+    let bytes = std::fs::read(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
+    let fail = |message: String| InputError::new(path, message);
+    let mut reader =
+        png::Decoder::new(Cursor::new(&bytes[..])).read_info().map_err(|e| fail(format!("not a valid PNG: {e}")))?;
+    let (w, h) = (reader.info().width, reader.info().height);
+    if (w, h) != (width, height) {
+        return Err(fail(format!("depth is {w}x{h} but the camera is {width}x{height}")));
+    }
+    match reader.output_color_type() {
+        (png::ColorType::Grayscale, png::BitDepth::Sixteen) => {}
+        (colour, depth) => {
+            return Err(fail(format!("depth PNG must be 16-bit with one channel, found {colour:?} {depth:?}")))
+        }
+    }
+    if out.len() != width as usize * height as usize {
+        return Err(fail(format!("{} values do not hold a {width}x{height} frame", out.len())));
+    }
+    reader.next_frame(bytemuck::cast_slice_mut(out)).map_err(|e| fail(format!("corrupt PNG data: {e}")))?;
+    for v in out.iter_mut() {
+        *v = u16::from_be(*v); // PNG stores 16-bit samples big-endian
+    }
+    Ok(())
+}
+
 /// Writes a one-channel 16-bit PNG (a depth image).
 pub fn write_gray16(path: &Path, width: u32, height: u32, data: &[u16]) -> Result<(), InputError> {
     let bytes: Vec<u8> = data.iter().flat_map(|v| v.to_be_bytes()).collect();

@@ -8,8 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
-use garmentflow_camera::read_depth_png;
-use garmentflow_types::png_io::{read_png, Channels, Samples};
+use garmentflow_types::png_io::{read_gray16_into, read_png, Channels, Samples};
 use garmentflow_types::{CameraModel, InputError};
 
 use crate::args::CameraArg;
@@ -93,28 +92,28 @@ impl ReplayCamera {
     }
 
     fn emit(&self, frame: &Frame, out: &mut Outbox) -> Result<(), InputError> {
-        let depth = read_depth_png(&frame.depth)?;
-        if (depth.width, depth.height) != (self.camera.width, self.camera.height) {
-            return Err(InputError::new(
-                &frame.depth,
-                format!(
-                    "depth is {}x{} but the camera is {}x{}",
-                    depth.width, depth.height, self.camera.width, self.camera.height
-                ),
-            ));
-        }
+        let (w, h) = (self.camera.width, self.camera.height);
         let meta = depth_metadata(&self.camera, &frame.name, self.played as i64 * self.period_ns);
-        if let Some(rgb_path) = &frame.rgb {
-            let png = read_png(rgb_path)?;
-            let rgb = match (png.channels, png.samples) {
-                (Channels::Rgb, Samples::U8(v)) if (png.width, png.height) == (depth.width, depth.height) => v,
-                _ => return Err(InputError::new(rgb_path, "RGB frame must be 8-bit RGB of the depth frame's size")),
-            };
-            let mut m = meta.clone();
+        // The RGB frame is read and checked first, so that a bad frame sends nothing.
+        let rgb = match &frame.rgb {
+            None => None,
+            Some(rgb_path) => {
+                let png = read_png(rgb_path)?;
+                match (png.channels, png.samples) {
+                    (Channels::Rgb, Samples::U8(v)) if (png.width, png.height) == (w, h) => Some(v),
+                    _ => return Err(InputError::new(rgb_path, "RGB frame must be 8-bit RGB of the depth frame's size")),
+                }
+            }
+        };
+        // The depth is decoded straight into the frame it is sent in.
+        out.send_frame::<u16, InputError>("depth", meta.clone(), (w * h) as usize, |px| {
+            read_gray16_into(&frame.depth, w, h, px)
+        })?;
+        if let Some(rgb) = rgb {
+            let mut m = meta;
             m.insert(ENCODING.into(), Parameter::String("rgb8".into()));
             out.send("image", m, Payload::U8(rgb));
         }
-        out.send("depth", meta, Payload::U16(depth.data.into_owned()));
         Ok(())
     }
 }

@@ -5,7 +5,7 @@ use garmentflow_clusterer::extract_largest_cluster;
 use garmentflow_perception::NoGrasp;
 
 use crate::args::ProfileArg;
-use crate::message::{self, mask_message};
+use crate::message::{self, mask_metadata, send_mask};
 use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage};
 
 /// The node's declaration.
@@ -50,10 +50,10 @@ impl Stage for Clusterer {
         match extract_largest_cluster(&mask, self.distance_threshold) {
             None => out.send_no_grasp("region", meta, &NoGrasp::EmptyMask.to_string(), Payload::U8(Vec::new())),
             Some(c) => {
-                let (mut m, payload) = mask_message(&c.dilated, meta);
+                let mut m = mask_metadata(&c.dilated, meta);
                 m.insert("cluster_pixels".into(), Parameter::Integer(c.cluster_pixels as i64));
                 m.insert("clusters".into(), Parameter::Integer(c.clusters as i64));
-                out.send("region", m, payload);
+                send_mask(out, "region", m, &c.dilated);
             }
         }
         Ok(())

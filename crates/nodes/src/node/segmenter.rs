@@ -8,7 +8,7 @@ use dora_node_api::{DoraArray, MetadataParameters};
 use garmentflow_config::segmenter::{RegionSegmenter, SegmenterInput};
 
 use crate::args::ProfileArg;
-use crate::message::{self, bytes, frame_id, mask_message, string, ENCODING};
+use crate::message::{self, bytes, frame_id, mask_metadata, send_mask, string, ENCODING};
 use crate::runtime::{BuildContext, Launch, Node, Outbox, Port, Stage};
 
 /// The node's declaration.
@@ -62,8 +62,7 @@ impl Stage for SegmenterStage {
             }
             _ => return Ok(()),
         };
-        let (m, payload) = mask_message(&mask, meta);
-        out.send("mask", m, payload);
+        send_mask(out, "mask", mask_metadata(&mask, meta), &mask);
         Ok(())
     }
 }

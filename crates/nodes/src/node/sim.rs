@@ -14,6 +14,7 @@
 //! (waypoints, duration, joint steps) and, once per simulated second, the tool position and the
 //! full grasp and hang outcomes.
 
+use std::convert::Infallible;
 use std::path::PathBuf;
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
@@ -21,7 +22,7 @@ use garmentflow_config::hardware::RobotSettings;
 use garmentflow_executive::{ExecutiveConfig, GripperState, MotionCommand, RobotState};
 use garmentflow_motion::ur::max_step;
 use garmentflow_motion::Joints;
-use garmentflow_sim::render::render;
+use garmentflow_sim::render::{rasterise, scene_triangles, sensor_depth_into};
 use garmentflow_types::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::{CellLayout, SimCell};
@@ -210,14 +211,21 @@ impl SimStage {
     }
 
     fn send_frame(&mut self, out: &mut Outbox) {
-        let frame = render(&self.cell, &mut self.noise);
+        // What `render` does, with the noisy depth written straight into the frame it is sent in.
+        let layout = &self.cell.layout;
+        let (metric, rgb) = rasterise(&layout.camera, &scene_triangles(&self.cell));
         let stamp = (self.cell.time() * 1e9) as i64;
         let name = format!("sim{:06}", self.frames);
-        let meta = depth_metadata(&self.cell.layout.camera, &name, stamp);
+        let meta = depth_metadata(&layout.camera, &name, stamp);
         let mut m = meta.clone();
         m.insert(ENCODING.into(), Parameter::String("rgb8".into()));
-        out.send("image", m, Payload::U8(frame.rgb));
-        out.send("depth", meta, Payload::U16(frame.depth));
+        out.send("image", m, Payload::U8(rgb));
+        let noise = &mut self.noise;
+        let sent = out.send_frame::<u16, Infallible>("depth", meta, metric.len(), |raw| {
+            sensor_depth_into(&layout.camera, &layout.noise, &metric, noise, raw);
+            Ok(())
+        });
+        let Ok(()) = sent;
         self.frames += 1;
         // What the physics says happened, for logs and benchmarks (never read by the tree).
         let g = self.cell.grasp_outcome(self.lift_height);

@@ -4,7 +4,7 @@ use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_perception::centre_of;
 use garmentflow_skeletoniser::skeletonize;
 
-use crate::message::{self, centre_payload, frame_metadata, mask_message};
+use crate::message::{self, centre_payload, frame_metadata, mask_metadata, send_mask};
 use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage};
 
 /// The node's declaration.
@@ -46,8 +46,7 @@ impl Stage for Skeletoniser {
         let mut m = frame_metadata(meta);
         m.insert("skeleton_pixels".into(), Parameter::Integer(skeleton.count() as i64));
         out.send("centre", m, centre_payload(centre));
-        let (sm, payload) = mask_message(&skeleton, meta);
-        out.send("skeleton", sm, payload);
+        send_mask(out, "skeleton", mask_metadata(&skeleton, meta), &skeleton);
         Ok(())
     }
 }
