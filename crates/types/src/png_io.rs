@@ -163,6 +163,24 @@ mod tests {
     }
 
     #[test]
+    fn a_depth_frame_decodes_into_a_given_buffer_and_only_if_it_fits() {
+        let dir = std::env::temp_dir().join(format!("gf-png-into-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (depth, mask) = (dir.join("d.png"), dir.join("m.png"));
+        write_gray16(&depth, 3, 2, &[0, 1, 700, 65535, 256, 2]).unwrap();
+        write_gray8(&mask, 3, 2, &[0; 6]).unwrap();
+        let mut out = [9u16; 6];
+        read_gray16_into(&depth, 3, 2, &mut out).unwrap();
+        assert_eq!(out, [0, 1, 700, 65535, 256, 2]);
+        let err = read_gray16_into(&depth, 640, 480, &mut [0; 6]).unwrap_err().to_string();
+        assert!(err.contains("d.png") && err.contains("depth is 3x2 but the camera is 640x480"), "{err}");
+        let err = read_gray16_into(&mask, 3, 2, &mut out).unwrap_err().to_string();
+        assert!(err.contains("must be 16-bit with one channel"), "{err}");
+        assert!(read_gray16_into(&depth, 3, 2, &mut [0; 5]).is_err(), "a buffer of the wrong size");
+        std::fs::remove_dir_all(dir).ok();
+    }
+
+    #[test]
     fn garbage_is_an_error_not_a_panic() {
         assert!(decode_png(b"definitely not a png").is_err());
         let mut truncated = Vec::new();
