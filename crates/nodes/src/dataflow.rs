@@ -59,8 +59,13 @@ impl NodeSpec {
 
     /// Whether the node's args give `flag` (which then wins over its env, as under dora).
     pub fn gives_flag(&self, flag: &str) -> bool {
-        self.args.iter().any(|a| a == flag || a.strip_prefix(flag).is_some_and(|rest| rest.starts_with('=')))
+        gives_flag(&self.args, flag)
     }
+}
+
+/// Whether command-line `args` give `flag`, as `--flag value` or `--flag=value`.
+pub fn gives_flag(args: &[String], flag: &str) -> bool {
+    args.iter().any(|a| a == flag || a.strip_prefix(flag).is_some_and(|rest| rest.starts_with('=')))
 }
 
 /// A dataflow file (dora 1.x schema), as much of it as lockstep needs.

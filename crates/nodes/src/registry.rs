@@ -8,7 +8,7 @@ use std::path::Path;
 
 use dora_node_api::DoraNode;
 
-use crate::dataflow::NodeSpec;
+use crate::dataflow::{gives_flag, NodeSpec};
 use crate::runtime::{run_stage, BuildContext, Launch, NodeDecl, Stage};
 
 pub use crate::node::NODES;
@@ -33,7 +33,7 @@ pub fn parse(
     let Some(env) = env else { return decl.command().try_get_matches_from(argv) };
     let mut argv = argv.to_vec();
     for (var, flag) in env_flags(decl) {
-        if let (false, Some(value)) = (gives(&argv, &flag), env.get(&var)) {
+        if let (false, Some(value)) = (gives_flag(&argv, &flag), env.get(&var)) {
             argv.push(format!("{flag}={value}"));
         }
     }
@@ -46,10 +46,6 @@ pub fn env_flags(decl: &NodeDecl) -> Vec<(String, String)> {
         .get_arguments()
         .filter_map(|a| Some((a.get_env()?.to_str()?.to_string(), format!("--{}", a.get_long()?))))
         .collect()
-}
-
-fn gives(argv: &[String], flag: &str) -> bool {
-    argv.iter().any(|a| a == flag || a.strip_prefix(flag).is_some_and(|rest| rest.starts_with('=')))
 }
 
 fn clap_error(e: clap::Error) -> eyre::Report {

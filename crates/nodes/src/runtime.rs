@@ -374,16 +374,6 @@ impl NodeDecl {
     pub fn build(&self, matches: &clap::ArgMatches, ctx: &BuildContext) -> eyre::Result<Launch> {
         (self.build)(matches, ctx)
     }
-
-    /// Whether the node reads input `name`.
-    pub fn reads(&self, name: &str) -> bool {
-        self.inputs.iter().any(|p| p.name == name)
-    }
-
-    /// Whether the node sends output `name`.
-    pub fn sends(&self, name: &str) -> bool {
-        self.outputs.iter().any(|p| p.name == name)
-    }
 }
 
 fn command_of<N: Node>() -> clap::Command {
