@@ -241,10 +241,24 @@ fn dataflow_runs_under_a_coordinator_and_stops_on_request() {
     let (stopped, stop_log) = dora(&["stop", "--name", "gf-lifecycle"]);
     std::thread::sleep(std::time::Duration::from_secs(2));
     let (destroyed, destroy_log) = dora(&["destroy"]);
+    // The coordinator is gone once `dora list` can no longer reach it.
+    let gone = (0..50).any(|_| {
+        let (_, listed) = dora(&["list"]);
+        let unreachable = listed.contains("cannot connect to coordinator");
+        if !unreachable {
+            std::thread::sleep(std::time::Duration::from_millis(200));
+        }
+        unreachable
+    });
     assert!(started, "dora start: {log}");
     assert!(listed.contains("gf-lifecycle"), "dora list: {listed}");
     assert!(stopped, "dora stop: {stop_log}");
-    assert!(destroyed, "dora destroy: {destroy_log}");
+    // dora 1.1's CLI can lose the coordinator's reply to `destroy` as the coordinator exits
+    // ("failed to send control request … WS connection closed" after "Destroying coordinator",
+    // seen once in CI): the destroy did happen, which is what `gone` checks.
+    let lost_reply = destroy_log.contains("Destroying coordinator") && destroy_log.contains("WS connection closed");
+    assert!(destroyed || lost_reply, "dora destroy: {destroy_log}");
+    assert!(gone, "the coordinator still answers after dora destroy: {destroy_log}");
     // The recorder finished its file on stop, with poses of a looping camera (more than one round).
     let recorded = poses(&read_recording(&out).unwrap());
     assert!(recorded.len() > 3, "only {} poses in 5 s", recorded.len());
