@@ -10,7 +10,6 @@ nodes:
     args: node sim
     env:
       GARMENTFLOW_SIM: config/sim.yaml
-      GARMENTFLOW_ROBOT: config/robot.yaml
       GARMENTFLOW_EXECUTIVE: config/executive.yaml
       GARMENTFLOW_SCENARIO: fd
       GARMENTFLOW_SEED: 1

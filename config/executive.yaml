@@ -5,7 +5,6 @@
 # Paths are relative to this file.
 tree: ../behaviors/trees/hang_garment.xml
 safety: safety.yaml           # the envelope every motion is checked against
-robot: ur5                    # ur5 (CB3 DH) or ur5e
 tick_hz: 20                   # tree ticks per second
 attempts: 3                   # perceive ... lift-check tries before giving up
 home_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]   # tool down, beside the table, out of the camera's view

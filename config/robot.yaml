@@ -1,7 +1,6 @@
 # The UR arm's controller, as the robot node reaches it. The node sends URScript to the script
 # port and reads the arm's state over RTDE; every command is checked against the safety
 # envelope once more before it is sent. Paths are relative to this file.
-model: ur5                    # ur5 (CB3) or ur5e
 host: 192.168.1.10            # the controller's address
 script_port: 30002            # secondary interface (30003: real-time)
 rtde_port: 30004

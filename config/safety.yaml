@@ -1,6 +1,7 @@
 # Safety envelope of the cell (robot base frame, metres, seconds, radians). Every motion command
 # is checked against it before it reaches a driver (crates/motion: Envelope); commands outside it
 # are refused with a reason. The executive loads this file (issue 4).
+arm: ur5                       # ur5 (CB3 DH) or ur5e: the arm this envelope, the executive and the sim use
 workspace:
   min: [-0.20, -0.70, 0.00]     # tool centre point box
   max: [ 0.90,  0.70, 0.90]

@@ -3,9 +3,9 @@
 camera: camera.yaml          # the virtual D435i: intrinsics and pose from the real camera's file
 timestep: 0.008              # physics step, s (cloth is stable up to ~0.01 with implicitfast)
 fps: 15                      # camera frames per simulated second
-home_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]   # the arm starts here (executive.yaml's home)
+safety: safety.yaml          # the arm model, the table's height and the tool length (stated there once)
+start_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]  # where the simulated arm is at the start (at home)
 table:
-  z: 0.0                     # top height (safety.yaml's table_z)
   centre: [0.55, 0.0]        # the rectangle the camera sees
   size: [0.9, 1.3]
 peg:                         # a post with a horizontal rod along +x (the garment is hung on the rod)
@@ -15,10 +15,9 @@ peg:                         # a post with a horizontal rod along +x (the garmen
   radius: 0.035              # half the rod's width: a 4 cm rod let draped shirts slide off
   friction: 1.5
 gripper:
-  tool_length: 0.15          # flange to fingertips (safety.yaml's tool_length)
   finger_length: 0.05
   pad: [0.008, 0.022, 0.03]  # along the closing axis, across it, along the approach
-  max_width: 0.085           # executive.yaml's gripper open_width
+  max_width: 0.085           # the fingers' stroke (executive.yaml's open_width must not exceed it)
   speed: 0.15                # m/s, fingers together
   friction: 1.5              # high-friction pads
 region_relief: 0.01          # the collar band is drawn 1 cm proud of the cloth (a real collar's plies

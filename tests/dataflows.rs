@@ -129,3 +129,58 @@ fn sim_dataflow_equals_the_hardware_one_but_for_the_simulated_devices() {
     assert_eq!(node["inputs"]["robot_command"]["source"].as_str(), Some("executive/robot_command"));
     assert_eq!(node["inputs"]["gripper_command"]["source"].as_str(), Some("executive/gripper_command"));
 }
+
+/// `garmentflow config check` passes the shipped cell and reports every problem of a broken one
+/// with the file, the line where there is one, and the node.
+#[test]
+fn config_check_passes_the_shipped_cell_and_names_each_problem() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap();
+    let check = |dir: &Path, files: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+            .args(["config", "check"])
+            .args(files)
+            .current_dir(dir)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (code, stdout, stderr) = check(&root, &["dataflow.yml", "dataflow.sim.yml", "dataflow.replay.yml"]);
+    assert_eq!(code, Some(0), "{stdout}{stderr}");
+    assert!(stdout.contains("config/executive.yaml") && stdout.contains("hang_garment.xml"), "{stdout}");
+
+    // A copy of the cell with three mistakes in three files.
+    let dir = std::env::temp_dir().join(format!("gf-config-check-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("config/regions")).unwrap();
+    std::fs::create_dir_all(dir.join("behaviors/trees")).unwrap();
+    for f in ["camera.yaml", "executive.yaml", "safety.yaml", "robot.yaml", "gripper.yaml", "regions/collar.yaml"] {
+        std::fs::copy(root.join("config").join(f), dir.join("config").join(f)).unwrap();
+    }
+    std::fs::copy(root.join("behaviors/trees/hang_garment.xml"), dir.join("behaviors/trees/hang_garment.xml")).unwrap();
+    let sim = std::fs::read_to_string(root.join("config/sim.yaml")).unwrap();
+    // The table's height is the envelope's: stating it again is refused.
+    std::fs::write(dir.join("config/sim.yaml"), sim.replace("table:\n", "table:\n  z: 0.0\n")).unwrap();
+    let flow = std::fs::read_to_string(root.join("dataflow.yml")).unwrap();
+    let flow = flow.replace("GARMENTFLOW_GRIPPER: config/gripper.yaml", "GARMENTFLOW_GRIPPER: config/gripper.yml");
+    let flow = flow.replacen("      grasp_pose: {source: pose/grasp_pose", "      grasp: {source: pose/grasp_pose", 1);
+    std::fs::write(dir.join("dataflow.yml"), flow).unwrap();
+    let sim_flow = std::fs::read_to_string(root.join("dataflow.sim.yml")).unwrap();
+    std::fs::write(dir.join("dataflow.sim.yml"), sim_flow.replace("collar-learned.yaml", "collar.yaml")).unwrap();
+    let (code, stdout, stderr) = check(&dir, &["dataflow.yml", "dataflow.sim.yml"]);
+    assert_eq!(code, Some(1), "{stdout}{stderr}");
+    let table_line = sim.lines().position(|l| l == "table:").unwrap() + 2;
+    for expected in [
+        "node `gripper`".to_string(),
+        "gripper.yml: cannot read file".to_string(),
+        "node `executive`: input `grasp`: node `executive` reads".to_string(),
+        format!("node `sim`: ./config/sim.yaml:{table_line}:"),
+        "unknown field `z`".to_string(),
+        "3 problem(s) found".to_string(),
+    ] {
+        assert!(stderr.contains(&expected), "`{expected}` missing from:\n{stderr}");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}

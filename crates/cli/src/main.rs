@@ -18,6 +18,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Check a cell's configuration: dataflows and every file their nodes name.
+    Config(commands::config::ConfigArgs),
     /// Estimate a grasp pose from a depth image, a region mask and the camera model.
     Grasp(commands::grasp::GraspArgs),
     /// Run one of the dataflow's nodes (dora starts these; see dataflow.yml).
@@ -50,6 +52,7 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
+        Command::Config(args) => commands::config::run(&args),
         Command::Grasp(args) => commands::grasp::run(&args),
         Command::Node(args) => commands::node::run(&args),
         Command::Record(args) => commands::recording::record(&args),

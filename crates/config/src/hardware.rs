@@ -6,11 +6,9 @@ use std::path::Path;
 use std::time::Duration;
 
 use garmentflow_drivers::{GripperConfig, UrConfig};
-use garmentflow_motion::{Envelope, UrModel};
-use garmentflow_types::camera::yaml_error;
-use garmentflow_types::error::yaml_line_of;
+use garmentflow_motion::Envelope;
+use garmentflow_types::config_file::read_yaml;
 use garmentflow_types::InputError;
-use serde::de::DeserializeOwned;
 use serde::Deserialize;
 
 /// The robot node's settings.
@@ -18,8 +16,6 @@ use serde::Deserialize;
 pub struct RobotSettings {
     /// Connection to the controller.
     pub driver: UrConfig,
-    /// The arm's kinematics.
-    pub model: UrModel,
     /// The envelope the node checks every command against once more before sending it.
     pub envelope: Envelope,
     /// `movej` acceleration, rad/s².
@@ -33,7 +29,6 @@ pub struct RobotSettings {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawRobot {
-    model: String,
     host: String,
     script_port: u16,
     rtde_port: u16,
@@ -53,22 +48,11 @@ struct RawGripper {
     timeout_ms: u64,
 }
 
-fn read<T: DeserializeOwned>(path: &Path) -> Result<(T, String), InputError> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
-    let raw = serde_yaml::from_str(&text).map_err(|e| yaml_error(path, &e))?;
-    Ok((raw, text))
-}
-
 impl RobotSettings {
     /// Reads `config/robot.yaml`; `safety` is relative to the file's folder.
     pub fn from_file(path: &Path) -> Result<Self, InputError> {
-        let (raw, text): (RawRobot, String) = read(path)?;
-        let err = |key: &str, msg: String| InputError::at(path, yaml_line_of(&text, key), 1, msg);
-        let model = match raw.model.as_str() {
-            "ur5" => UrModel::UR5,
-            "ur5e" => UrModel::UR5E,
-            other => return Err(err("model", format!("model `{other}` is not known (ur5, ur5e)"))),
-        };
+        let (raw, text): (RawRobot, _) = read_yaml(path)?;
+        let err = |key: &str, msg: String| text.error(key, msg);
         if !(raw.frequency > 0.0 && raw.frequency <= 500.0) {
             return Err(err("frequency", format!("frequency must be in (0, 500] Hz, not {}", raw.frequency)));
         }
@@ -93,7 +77,6 @@ impl RobotSettings {
                 frequency: raw.frequency,
                 timeout: Duration::from_millis(raw.timeout_ms),
             },
-            model,
             envelope,
             joint_acceleration: raw.joint_acceleration,
             linear_acceleration: raw.linear_acceleration,
@@ -104,9 +87,9 @@ impl RobotSettings {
 
 /// Reads `config/gripper.yaml`.
 pub fn gripper_from_file(path: &Path) -> Result<GripperConfig, InputError> {
-    let (raw, text): (RawGripper, String) = read(path)?;
+    let (raw, text): (RawGripper, _) = read_yaml(path)?;
     if raw.timeout_ms == 0 {
-        return Err(InputError::at(path, yaml_line_of(&text, "timeout_ms"), 1, "timeout_ms must be positive"));
+        return Err(text.error("timeout_ms", "timeout_ms must be positive"));
     }
     Ok(GripperConfig { device: raw.device, baud: raw.baud, timeout: Duration::from_millis(raw.timeout_ms) })
 }
@@ -114,6 +97,7 @@ pub fn gripper_from_file(path: &Path) -> Result<GripperConfig, InputError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use garmentflow_motion::UrModel;
 
     fn config(name: &str) -> std::path::PathBuf {
         Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into()))
@@ -125,7 +109,7 @@ mod tests {
     fn the_shipped_files_load() {
         let r = RobotSettings::from_file(&config("robot.yaml")).unwrap();
         assert_eq!((r.driver.script_port, r.driver.rtde_port), (30002, 30004));
-        assert_eq!(r.model, UrModel::UR5);
+        assert_eq!(r.envelope.arm, UrModel::UR5);
         let g = gripper_from_file(&config("gripper.yaml")).unwrap();
         assert_eq!(g.baud, 115200);
     }

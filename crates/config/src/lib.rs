@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use garmentflow_perception::{GraspParams, Strategy};
 pub use garmentflow_segmenter::HsvRange;
 use garmentflow_surface_variation::CloudParams;
-use garmentflow_types::camera::yaml_error;
+use garmentflow_types::config_file;
 use garmentflow_types::error::yaml_line_of;
 use garmentflow_types::InputError;
 use serde::Deserialize;
@@ -56,14 +56,12 @@ pub enum SegmenterConfig {
 impl RegionProfile {
     /// Reads a profile file.
     pub fn from_file(path: &Path) -> Result<Self, InputError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
-        Self::from_yaml_str(&text, path)
+        Self::from_yaml_str(&config_file::read_text(path)?, path)
     }
 
     /// Parses profile YAML; `path` names the source in errors and anchors relative paths.
     pub fn from_yaml_str(text: &str, path: &Path) -> Result<Self, InputError> {
-        let raw: RawProfile = serde_yaml::from_str(text).map_err(|e| yaml_error(path, &e))?;
+        let raw: RawProfile = config_file::parse_yaml(text, path)?;
         raw.validate(text, path)
     }
 }

@@ -5,8 +5,7 @@ use std::path::{Path, PathBuf};
 
 use garmentflow_motion::ur::pose_from_ur;
 use garmentflow_motion::{Envelope, Joints, UrModel};
-use garmentflow_types::camera::yaml_error;
-use garmentflow_types::error::yaml_line_of;
+use garmentflow_types::config_file::read_yaml;
 use garmentflow_types::InputError;
 use nalgebra::Isometry3;
 use serde::Deserialize;
@@ -16,7 +15,7 @@ use serde::Deserialize;
 pub struct ExecutiveConfig {
     /// The behaviour tree file.
     pub tree: PathBuf,
-    /// The arm.
+    /// The arm (the envelope's `arm`: `config/safety.yaml` names it once for the whole cell).
     pub model: UrModel,
     /// The safety envelope (from the `safety` file).
     pub envelope: Envelope,
@@ -73,7 +72,6 @@ pub struct ExecutiveConfig {
 struct Raw {
     tree: PathBuf,
     safety: PathBuf,
-    robot: String,
     tick_hz: f64,
     attempts: i64,
     home_joints: [f64; 6],
@@ -137,15 +135,8 @@ struct RawPerception {
 impl ExecutiveConfig {
     /// Reads the file; `tree` and `safety` are relative to the file's folder.
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
-        let raw: Raw = serde_yaml::from_str(&text).map_err(|e| yaml_error(path, &e))?;
-        let err = |key: &str, msg: String| InputError::at(path, yaml_line_of(&text, key), 1, msg);
-        let model = match raw.robot.as_str() {
-            "ur5" => UrModel::UR5,
-            "ur5e" => UrModel::UR5E,
-            other => return Err(err("robot", format!("robot `{other}` is not known (ur5, ur5e)"))),
-        };
+        let (raw, text): (Raw, _) = read_yaml(path)?;
+        let err = |key: &str, msg: String| text.error(key, msg);
         let positive = [
             ("tick_hz", raw.tick_hz),
             ("joint", raw.speeds.joint),
@@ -207,7 +198,7 @@ impl ExecutiveConfig {
         }
         Ok(Self {
             tree,
-            model,
+            model: envelope.arm,
             envelope,
             tick_hz: raw.tick_hz,
             attempts: raw.attempts,

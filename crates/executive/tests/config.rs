@@ -50,14 +50,14 @@ fn line_of(find: &str) -> usize {
 
 #[test]
 fn the_shipped_configuration_loads() {
-    let c = load_with("robot: ur5", "robot: ur5").unwrap();
+    let c = load_with("tick_hz: 20", "tick_hz: 20").unwrap();
+    assert_eq!(c.model, garmentflow_motion::UrModel::UR5, "the arm named in safety.yaml");
     assert_eq!((c.attempts, c.lift_height, c.pre_grasp_offset, c.insert_depth), (3, 0.4, 0.05, 0.02));
 }
 
 #[test]
 fn bad_values_name_the_file_and_line() {
     for (find, replace, message) in [
-        ("robot: ur5 ", "robot: ur10 ", "robot `ur10` is not known"),
         ("attempts: 3", "attempts: 0", "attempts must be at least 1"),
         ("  joint: 0.8", "  joint: 2.5", "speeds.joint 2.5 exceeds the safety envelope's 1"),
         ("  insert: 0.05", "  insert: -1", "insert must be a positive number"),

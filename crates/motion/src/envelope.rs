@@ -3,8 +3,7 @@
 
 use std::path::Path;
 
-use garmentflow_types::camera::yaml_error;
-use garmentflow_types::error::yaml_line_of;
+use garmentflow_types::config_file::read_yaml;
 use garmentflow_types::InputError;
 use nalgebra::{Isometry3, Matrix4, Vector3};
 use serde::Deserialize;
@@ -14,6 +13,9 @@ use crate::ur::{Joints, UrModel};
 /// Limits a commanded motion must respect (robot base frame, metres, seconds, radians).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Envelope {
+    /// The arm the envelope is for: its kinematics place the links the clearance is checked on
+    /// (`arm:` in `config/safety.yaml`, the one place the arm model is named).
+    pub arm: UrModel,
     /// The box the tool centre point must stay inside: min corner.
     pub workspace_min: Vector3<f64>,
     /// Max corner of the tool box.
@@ -99,6 +101,7 @@ impl std::error::Error for Refusal {}
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawEnvelope {
+    arm: String,
     workspace: RawBox,
     table_z: f64,
     table_clearance: f64,
@@ -118,10 +121,13 @@ struct RawBox {
 impl Envelope {
     /// Reads the envelope from YAML (`config/safety.yaml`); errors name the file and line.
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
-        let raw: RawEnvelope = serde_yaml::from_str(&text).map_err(|e| yaml_error(path, &e))?;
-        let err = |key: &str, msg: &str| InputError::at(path, yaml_line_of(&text, key), 1, msg);
+        let (raw, text): (RawEnvelope, _) = read_yaml(path)?;
+        let err = |key: &str, msg: &str| text.error(key, msg);
+        let arm = match raw.arm.as_str() {
+            "ur5" => UrModel::UR5,
+            "ur5e" => UrModel::UR5E,
+            other => return Err(err("arm", &format!("arm `{other}` is not known (ur5, ur5e)"))),
+        };
         // NaN compares false, so it is refused too.
         if (0..3).any(|k| raw.workspace.min[k].partial_cmp(&raw.workspace.max[k]) != Some(std::cmp::Ordering::Less)) {
             return Err(err("workspace", "workspace min must be below max on every axis"));
@@ -140,6 +146,7 @@ impl Envelope {
             return Err(err("joint_limits", "every joint limit must be [low, high] with low < high"));
         }
         Ok(Self {
+            arm,
             workspace_min: Vector3::from(raw.workspace.min),
             workspace_max: Vector3::from(raw.workspace.max),
             table_z: raw.table_z,

@@ -19,6 +19,7 @@ fn down(e: &Envelope) -> [f64; 6] {
 
 fn envelope() -> Envelope {
     Envelope {
+        arm: M,
         workspace_min: Vector3::new(-0.9, -0.9, 0.0),
         workspace_max: Vector3::new(0.9, 0.9, 0.9),
         table_z: 0.0,
@@ -117,6 +118,9 @@ fn the_cell_envelope_loads_and_bad_files_name_the_line() {
         err.location.map(|l| l.0),
         Some(text.lines().position(|l| l.starts_with("max_linear_speed")).unwrap() + 1)
     );
+    std::fs::write(&bad, text.replace("arm: ur5 ", "arm: ur10 ")).unwrap();
+    let err = Envelope::from_yaml_file(&bad).unwrap_err().to_string();
+    assert!(err.contains("safety.yaml:4:") && err.contains("arm `ur10` is not known"), "{err}");
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -23,6 +23,11 @@ impl ProfileArg {
     pub fn load(&self, ctx: &BuildContext) -> eyre::Result<RegionProfile> {
         Ok(RegionProfile::from_file(&ctx.path(&self.profile))?)
     }
+
+    /// Reads and checks the profile; the file read.
+    pub fn check(&self, ctx: &BuildContext) -> eyre::Result<PathBuf> {
+        self.load(ctx).map(|_| ctx.path(&self.profile))
+    }
 }
 
 /// The camera model.
@@ -38,12 +43,18 @@ impl CameraArg {
     pub fn load(&self, ctx: &BuildContext) -> eyre::Result<CameraModel> {
         Ok(CameraModel::from_yaml_file(&ctx.path(&self.camera))?)
     }
+
+    /// Reads and checks the camera model; the file read.
+    pub fn check(&self, ctx: &BuildContext) -> eyre::Result<PathBuf> {
+        self.load(ctx).map(|_| ctx.path(&self.camera))
+    }
 }
 
 /// The arm: its controller, kinematics and safety envelope.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RobotArg {
-    /// The arm (config/robot.yaml): controller address, model, and the safety envelope it names.
+    /// The arm (config/robot.yaml): controller address and the safety envelope it names (the
+    /// envelope names the arm model).
     #[arg(long, env = "GARMENTFLOW_ROBOT")]
     pub robot: PathBuf,
 }
@@ -52,5 +63,10 @@ impl RobotArg {
     /// Reads and checks the arm's settings and its envelope.
     pub fn load(&self, ctx: &BuildContext) -> eyre::Result<RobotSettings> {
         Ok(RobotSettings::from_file(&ctx.path(&self.robot))?)
+    }
+
+    /// Reads and checks the arm's settings and envelope (connecting to nothing); the file read.
+    pub fn check(&self, ctx: &BuildContext) -> eyre::Result<PathBuf> {
+        self.load(ctx).map(|_| ctx.path(&self.robot))
     }
 }

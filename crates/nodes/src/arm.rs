@@ -3,7 +3,7 @@
 //! motion gate, the refusal bookkeeping and the reply are the same whichever arm moves.
 
 use garmentflow_executive::{Command, MotionCommand};
-use garmentflow_motion::{check_motion, Envelope, Joints, Motion, UrModel};
+use garmentflow_motion::{check_motion, Envelope, Joints, Motion};
 
 /// What the command path needs of an arm.
 pub trait Arm {
@@ -27,21 +27,16 @@ pub struct ArmGate {
 
 impl ArmGate {
     /// Carries out `command` on `arm`: a stop at once; a motion only after it passes the gate
-    /// (`model`, `envelope`) from the arm's measured joints, else it is recorded as refused.
-    pub fn command(
-        &mut self,
-        model: &UrModel,
-        envelope: &Envelope,
-        command: Command,
-        arm: &mut dyn Arm,
-    ) -> Result<(), String> {
+    /// (the `envelope`, with its arm's kinematics) from the arm's measured joints, else it is
+    /// recorded as refused.
+    pub fn command(&mut self, envelope: &Envelope, command: Command, arm: &mut dyn Arm) -> Result<(), String> {
         match command {
             Command::Stop => arm.stop(),
             Command::Gripper(_) => Err("a gripper command on robot_command".into()),
             Command::Motion(m) => {
                 let (joints, fault) = arm.reading()?;
                 let motion = Motion { waypoints: &m.waypoints, duration: m.duration, flange: &m.flange };
-                if let Err(refusal) = check_motion(model, envelope, motion, &joints, fault.as_deref()) {
+                if let Err(refusal) = check_motion(&envelope.arm, envelope, motion, &joints, fault.as_deref()) {
                     let reason = refusal.to_string();
                     self.refused = Some((m.id, reason.clone()));
                     return Err(format!("command {} refused: {reason}", m.id));

@@ -80,11 +80,10 @@ pub struct Dataflow {
 impl Dataflow {
     /// Reads a dataflow file; errors name the file and, where it applies, the node.
     pub fn from_yaml_file(path: &Path) -> eyre::Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| eyre::eyre!("{}: {e}", path.display()))?;
-        let doc: Value = serde_yaml::from_str(&text).map_err(|e| {
-            let line = e.location().map(|l| format!(":{}", l.line())).unwrap_or_default();
-            eyre::eyre!("{}{line}: {e}", path.display())
-        })?;
+        // dora's schema, not ours: read as a document (the one reader, with its size limit), then
+        // the parts lockstep and the checks use are checked here.
+        let text = garmentflow_types::config_file::read_text(path)?;
+        let doc: Value = garmentflow_types::config_file::parse_yaml(&text, path)?;
         let fail = |what: String| eyre::eyre!("{}: {what}", path.display());
         let nodes = doc.get("nodes").and_then(Value::as_sequence).ok_or_else(|| fail("no `nodes` list".into()))?;
         let nodes = nodes

@@ -4,11 +4,11 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use dora_node_api::DoraNode;
 
-use crate::dataflow::{gives_flag, NodeSpec};
+use crate::dataflow::{gives_flag, Dataflow, NodeSpec};
 use crate::runtime::{run_stage, BuildContext, Launch, NodeDecl, Stage};
 
 pub use crate::node::NODES;
@@ -64,6 +64,54 @@ pub fn stage_for_spec(spec: &NodeSpec, dir: &Path) -> eyre::Result<Box<dyn Stage
         std::iter::once(format!("garmentflow node {name}")).chain(spec.args[2..].iter().cloned()).collect();
     let matches = parse(decl, &argv, Some(&spec.env)).map_err(clap_error)?;
     decl.build(&matches, &BuildContext::in_process(dir))?.into_stage(name)
+}
+
+/// Checks a dataflow file's node without starting it: its arguments and `env` as dora would
+/// give them, its inputs and outputs against the node's declared ports, and every file it names
+/// ([`crate::runtime::Node::check`]). Returns the files read.
+pub fn check_spec(spec: &NodeSpec, dir: &Path) -> eyre::Result<Vec<PathBuf>> {
+    let (true, Some(name)) = (spec.is_garmentflow(), spec.node_name()) else {
+        eyre::bail!("runs `{} {}`, not `garmentflow node <name>`", spec.path, spec.args.join(" "));
+    };
+    let decl = find(name)?;
+    for (input, _) in &spec.inputs {
+        if !decl.inputs.iter().any(|p| p.name == input) {
+            let known: Vec<&str> = decl.inputs.iter().map(|p| p.name).collect();
+            eyre::bail!("input `{input}`: node `{name}` reads {}", known.join(", "));
+        }
+    }
+    for output in &spec.outputs {
+        if !decl.outputs.iter().any(|p| p.name == output) {
+            let known: Vec<&str> = decl.outputs.iter().map(|p| p.name).collect();
+            eyre::bail!("output `{output}`: node `{name}` sends {}", known.join(", "));
+        }
+    }
+    let argv: Vec<String> =
+        std::iter::once(format!("garmentflow node {name}")).chain(spec.args[2..].iter().cloned()).collect();
+    let matches = parse(decl, &argv, Some(&spec.env)).map_err(clap_error)?;
+    decl.check(&matches, &BuildContext::in_process(dir))
+}
+
+/// One node's line in a whole dataflow's check.
+#[derive(Debug)]
+pub struct NodeCheck {
+    /// The node's `id`.
+    pub id: String,
+    /// The files it read, or what is wrong; `None` for a node that is not garmentflow's (its
+    /// own program checks its arguments).
+    pub result: Option<eyre::Result<Vec<PathBuf>>>,
+}
+
+/// Checks every node of `flow` ([`check_spec`]); the file itself was checked when it was read
+/// (ids, and that every input's source is some node's output).
+pub fn check_dataflow(flow: &Dataflow) -> Vec<NodeCheck> {
+    flow.nodes
+        .iter()
+        .map(|spec| NodeCheck {
+            id: spec.id.clone(),
+            result: spec.is_garmentflow().then(|| check_spec(spec, flow.dir())),
+        })
+        .collect()
 }
 
 /// Builds node `name` in process from `args` alone (no environment), paths relative to the

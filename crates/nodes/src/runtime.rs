@@ -329,6 +329,10 @@ pub trait Node {
     /// Builds the node from its arguments (reading and checking every file it needs, so that
     /// configuration errors surface before the node joins the dataflow).
     fn build(args: Self::Args, ctx: &BuildContext) -> eyre::Result<Launch>;
+    /// Reads and checks every file the arguments name, as `build` would, but opens no device,
+    /// connection or output: what `garmentflow config check` runs for each node of a dataflow.
+    /// Returns the files it read.
+    fn check(args: &Self::Args, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>>;
 }
 
 /// A [`Node`]'s declaration as a value, for the registry's table.
@@ -344,6 +348,7 @@ pub struct NodeDecl {
     pub outputs: &'static [Port],
     command: fn() -> clap::Command,
     build: fn(&clap::ArgMatches, &BuildContext) -> eyre::Result<Launch>,
+    check: fn(&clap::ArgMatches, &BuildContext) -> eyre::Result<Vec<PathBuf>>,
 }
 
 impl std::fmt::Debug for NodeDecl {
@@ -362,6 +367,7 @@ impl NodeDecl {
             outputs: N::OUTPUTS,
             command: command_of::<N>,
             build: build_of::<N>,
+            check: check_of::<N>,
         }
     }
 
@@ -374,6 +380,11 @@ impl NodeDecl {
     pub fn build(&self, matches: &clap::ArgMatches, ctx: &BuildContext) -> eyre::Result<Launch> {
         (self.build)(matches, ctx)
     }
+
+    /// Checks the files named by arguments parsed by [`NodeDecl::command`] ([`Node::check`]).
+    pub fn check(&self, matches: &clap::ArgMatches, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        (self.check)(matches, ctx)
+    }
 }
 
 fn command_of<N: Node>() -> clap::Command {
@@ -382,10 +393,17 @@ fn command_of<N: Node>() -> clap::Command {
     N::Args::augment_args(clap::Command::new(N::NAME)).bin_name(format!("garmentflow node {}", N::NAME)).about(N::ABOUT)
 }
 
-fn build_of<N: Node>(matches: &clap::ArgMatches, ctx: &BuildContext) -> eyre::Result<Launch> {
+fn args_of<N: Node>(matches: &clap::ArgMatches) -> eyre::Result<N::Args> {
     use clap::FromArgMatches;
-    let args = N::Args::from_arg_matches(matches).map_err(|e| eyre::eyre!("{}", e.to_string().trim()))?;
-    N::build(args, ctx)
+    N::Args::from_arg_matches(matches).map_err(|e| eyre::eyre!("{}", e.to_string().trim()))
+}
+
+fn build_of<N: Node>(matches: &clap::ArgMatches, ctx: &BuildContext) -> eyre::Result<Launch> {
+    N::build(args_of::<N>(matches)?, ctx)
+}
+
+fn check_of<N: Node>(matches: &clap::ArgMatches, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+    N::check(&args_of::<N>(matches)?, ctx)
 }
 
 /// Set to `1`, frames are sent through dora's own encoder, one copy each, instead of being written

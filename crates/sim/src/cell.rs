@@ -207,7 +207,7 @@ impl SimCell {
         let data = MjData::new(model.clone());
         let open = layout.gripper.max_width;
         let state = CellState {
-            joints: layout.home_joints,
+            joints: layout.start_joints,
             motion: None,
             arm_command: 0,
             gripper_target: open,
@@ -217,9 +217,10 @@ impl SimCell {
             hand: Vec::new(),
             squeeze_time: 0.0,
         };
+        let arm = layout.envelope.arm;
         let mut cell = Self {
             layout,
-            arm: UrModel::UR5,
+            arm,
             model,
             data,
             garments: sim_garments,

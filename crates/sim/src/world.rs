@@ -10,7 +10,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use garmentflow_types::camera::yaml_error;
+use garmentflow_motion::Envelope;
+use garmentflow_types::config_file::read_yaml;
 use garmentflow_types::{CameraModel, InputError};
 use serde::Deserialize;
 
@@ -20,7 +21,9 @@ use crate::garment::{GarmentMesh, GarmentSpec};
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Table {
-    /// Height of the top, metres (the envelope's `table_z`).
+    /// Height of the top, metres: the envelope's `table_z` (`config/safety.yaml` states it once
+    /// for the cell; a `z:` here is refused).
+    #[serde(skip)]
     pub z: f64,
     /// Centre of the rectangle, `[x, y]`.
     pub centre: [f64; 2],
@@ -49,13 +52,15 @@ pub struct Peg {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Gripper {
-    /// Flange to fingertips, metres (the envelope's `tool_length`).
+    /// Flange to fingertips, metres: the envelope's `tool_length` (stated once, in
+    /// `config/safety.yaml`).
+    #[serde(skip)]
     pub tool_length: f64,
     /// Finger length (the fingers end at the fingertips).
     pub finger_length: f64,
     /// Pad size: `[along the closing axis, across, along the approach]`.
     pub pad: [f64; 3],
-    /// Widest opening, metres.
+    /// The fingers' stroke: their widest opening, metres (the executive commands at most this).
     pub max_width: f64,
     /// Finger speed, m/s.
     pub speed: f64,
@@ -96,8 +101,12 @@ pub struct CellLayout {
     pub noise: DepthNoise,
     /// Camera frames per simulated second.
     pub fps: f64,
-    /// Arm joints at the start (the executive's home).
-    pub home_joints: [f64; 6],
+    /// The cell's safety envelope (`safety:`): the arm model, the table's height and the tool
+    /// length come from it, and the sim node checks every motion against it.
+    pub envelope: Envelope,
+    /// Arm joints when the simulation starts (a real arm is wherever it was left; the
+    /// executive's first move takes it home).
+    pub start_joints: [f64; 6],
     /// How far the region band is drawn proud of the cloth, metres (0: flush, the flex as it
     /// is); see [`crate::render::drawn_vertices`].
     pub region_relief: f64,
@@ -107,9 +116,10 @@ pub struct CellLayout {
 #[serde(deny_unknown_fields)]
 struct RawLayout {
     camera: PathBuf,
+    safety: PathBuf,
     timestep: f64,
     fps: f64,
-    home_joints: [f64; 6],
+    start_joints: [f64; 6],
     table: Table,
     peg: Peg,
     gripper: Gripper,
@@ -121,20 +131,20 @@ struct RawLayout {
 impl CellLayout {
     /// Reads `config/sim.yaml` (and the camera file it names, relative to it).
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
-        let raw: RawLayout = serde_yaml::from_str(&text).map_err(|e| yaml_error(path, &e))?;
-        let line = |key: &str| garmentflow_types::error::yaml_line_of(&text, key);
-        let err = |key: &str, msg: String| InputError::at(path, line(key), 1, msg);
-        let camera_path = path.parent().unwrap_or(Path::new(".")).join(&raw.camera);
+        let (mut raw, text): (RawLayout, _) = read_yaml(path)?;
+        let err = |key: &str, msg: String| text.error(key, msg);
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let camera_path = dir.join(&raw.camera);
         let camera = CameraModel::from_yaml_file(&camera_path)?;
+        let envelope = Envelope::from_yaml_file(&dir.join(&raw.safety))?;
+        raw.table.z = envelope.table_z;
+        raw.gripper.tool_length = envelope.tool_length;
         let positive = [
             ("timestep", raw.timestep),
             ("fps", raw.fps),
             ("height", raw.peg.height),
             ("rod_length", raw.peg.rod_length),
             ("radius", raw.peg.radius),
-            ("tool_length", raw.gripper.tool_length),
             ("finger_length", raw.gripper.finger_length),
             ("max_width", raw.gripper.max_width),
             ("speed", raw.gripper.speed),
@@ -150,7 +160,7 @@ impl CellLayout {
             return Err(err("timestep", format!("timestep {} s is too coarse for cloth (≤ 0.02)", raw.timestep)));
         }
         if raw.gripper.finger_length >= raw.gripper.tool_length {
-            return Err(err("finger_length", "finger_length must be shorter than tool_length".into()));
+            return Err(err("finger_length", "finger_length must be shorter than the envelope's tool_length".into()));
         }
         if raw.table.size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
             return Err(err("size", "table size must be two positive numbers".into()));
@@ -171,7 +181,8 @@ impl CellLayout {
             gripper: raw.gripper,
             noise: raw.noise,
             fps: raw.fps,
-            home_joints: raw.home_joints,
+            envelope,
+            start_joints: raw.start_joints,
             region_relief: raw.region_relief,
         })
     }

@@ -59,25 +59,13 @@ impl CameraModel {
 
     /// Reads a camera YAML file.
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
-        Self::from_yaml_str(&text, path)
+        Self::from_yaml_str(&crate::config_file::read_text(path)?, path)
     }
 
     /// Parses camera YAML text; `path` names the source in errors.
     pub fn from_yaml_str(text: &str, path: &Path) -> Result<Self, InputError> {
-        let raw: RawCamera = serde_yaml::from_str(text).map_err(|e| yaml_error(path, &e))?;
+        let raw: RawCamera = crate::config_file::parse_yaml(text, path)?;
         raw.validate(text, path)
-    }
-}
-
-/// Converts a serde_yaml error into an [`InputError`] carrying its line and column.
-pub fn yaml_error(path: &Path, e: &serde_yaml::Error) -> InputError {
-    let text = e.to_string();
-    let message = text.split(" at line ").next().unwrap_or(&text).to_string();
-    match e.location() {
-        Some(loc) => InputError::at(path, loc.line(), loc.column(), message),
-        None => InputError::new(path, message),
     }
 }
 

@@ -12,12 +12,20 @@ pub struct InputError {
     pub location: Option<(usize, usize)>,
     /// What is wrong, in one line.
     pub message: String,
+    /// The underlying error (an I/O error, say), kept for the report's chain.
+    pub source: Option<Box<dyn std::error::Error + Send + Sync + 'static>>,
 }
 
 impl InputError {
     /// A problem with the file as a whole.
     pub fn new(path: impl AsRef<Path>, message: impl Into<String>) -> Self {
-        Self { path: path.as_ref().to_path_buf(), location: None, message: one_line(message.into()) }
+        Self { path: path.as_ref().to_path_buf(), location: None, message: one_line(message.into()), source: None }
+    }
+
+    /// A problem with the file as a whole caused by `source` (its text follows the message).
+    pub fn io(path: impl AsRef<Path>, what: &str, source: impl std::error::Error + Send + Sync + 'static) -> Self {
+        let message = format!("{what}: {source}");
+        Self { source: Some(Box::new(source)), ..Self::new(&path, message) }
     }
 
     /// A problem at a 1-based line and column of the file.
@@ -46,7 +54,11 @@ impl fmt::Display for InputError {
     }
 }
 
-impl std::error::Error for InputError {}
+impl std::error::Error for InputError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.source.as_deref().map(|e| e as &(dyn std::error::Error + 'static))
+    }
+}
 
 /// The 1-based line on which `key:` first appears in YAML `text`, for errors found after parsing
 /// (a value out of range); 1 when the key is absent.

@@ -5,6 +5,7 @@
 //! The crate has no runtime dependencies beyond file decoding: it is safe to use anywhere.
 
 pub mod camera;
+pub mod config_file;
 pub mod error;
 pub mod geometry;
 pub mod image;

@@ -53,9 +53,8 @@ fn absolute(p: &Path) -> PathBuf {
 }
 
 fn load(path: &Path) -> Result<Value, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    let doc: Value =
-        serde_yaml::from_str(&text).map_err(|e| garmentflow_types::camera::yaml_error(path, &e).to_string())?;
+    let text = garmentflow_types::config_file::read_text(path).map_err(|e| e.to_string())?;
+    let doc: Value = garmentflow_types::config_file::parse_yaml(&text, path).map_err(|e| e.to_string())?;
     if !doc["nodes"].is_sequence() {
         return Err(format!("{}: no `nodes` list: not a dora dataflow", path.display()));
     }

@@ -49,6 +49,14 @@ impl Node for CameraNode {
         let replay = ReplayCamera::open(&ctx.path(&args.frames), camera, args.looping, args.period_ms * 1_000_000)?;
         Ok(Launch::Stage(Box::new(replay)))
     }
+
+    fn check(args: &CameraArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        let frames = ctx.path(&args.frames);
+        if !frames.is_dir() {
+            eyre::bail!("--frames {}: not a folder", frames.display());
+        }
+        Ok(vec![args.camera.check(ctx)?, frames])
+    }
 }
 
 /// One recorded frame on disk.

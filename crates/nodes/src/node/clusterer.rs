@@ -1,5 +1,7 @@
 //! The `clusterer` node: the mask's largest single-linkage cluster, dilated 3×3 (`region`).
 
+use std::path::PathBuf;
+
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_clusterer::extract_largest_cluster;
 use garmentflow_perception::NoGrasp;
@@ -32,6 +34,10 @@ impl Node for ClustererNode {
     fn build(args: ClustererArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         let distance_threshold = args.profile.load(ctx)?.grasp.cluster_distance;
         Ok(Launch::Stage(Box::new(Clusterer { distance_threshold })))
+    }
+
+    fn check(args: &ClustererArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        Ok(vec![args.profile.check(ctx)?])
     }
 }
 

@@ -41,6 +41,14 @@ impl Node for ExecutiveNode {
     fn build(args: ExecutiveArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         Ok(Launch::Stage(Box::new(ExecutiveStage::open(&ctx.path(&args.executive))?)))
     }
+
+    fn check(args: &ExecutiveArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        let path = ctx.path(&args.executive);
+        let config = ExecutiveConfig::from_yaml_file(&path)?;
+        let tree = config.tree.clone();
+        Executive::new(config)?;
+        Ok(vec![path, tree])
+    }
 }
 
 /// The executive as a stage.

@@ -37,6 +37,12 @@ impl Node for GripperNode {
     fn build(args: GripperArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         Ok(Launch::Stage(Box::new(GripperStage::open(gripper_from_file(&ctx.path(&args.gripper))?))))
     }
+
+    fn check(args: &GripperArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        let path = ctx.path(&args.gripper);
+        gripper_from_file(&path)?;
+        Ok(vec![path])
+    }
 }
 
 /// The gripper node's stage.

@@ -1,5 +1,7 @@
 //! The `pose` node: the grasp region's PCA → the grasp and pre-grasp poses in the robot base frame.
 
+use std::path::PathBuf;
+
 use dora_node_api::{DoraArray, MetadataParameters};
 use garmentflow_pose::grasp_pose;
 use garmentflow_types::{CameraModel, Pca, Point3};
@@ -38,6 +40,10 @@ impl Node for PoseNode {
             pre_grasp_offset: args.profile.load(ctx)?.grasp.pre_grasp_offset,
             log_frames: ctx.under_dora,
         })))
+    }
+
+    fn check(args: &PoseArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        Ok(vec![args.profile.check(ctx)?, args.camera.check(ctx)?])
     }
 }
 

@@ -63,6 +63,14 @@ impl Node for PredictedPointNode {
             params: args.profile.load(ctx)?.grasp,
         })))
     }
+
+    fn check(args: &PredictedPointArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        let model = ctx.path(&args.point_model);
+        if !model.is_file() {
+            eyre::bail!("--point-model {}: no such file", model.display());
+        }
+        Ok(vec![model, args.profile.check(ctx)?, args.camera.check(ctx)?])
+    }
 }
 
 /// The baselines as a stage.

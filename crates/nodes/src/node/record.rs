@@ -1,6 +1,6 @@
 //! The `record` node: every input it is wired, as one MCAP channel each ([`crate::recording`]).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::recording::Recorder;
 use crate::runtime::{BuildContext, Launch, Node, Port};
@@ -30,5 +30,14 @@ impl Node for RecordNode {
     fn build(args: RecordArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         let dataflow = args.dataflow.map(|d| ctx.path(&d));
         Ok(Launch::Stage(Box::new(Recorder::create(&ctx.path(&args.output), dataflow.as_deref())?)))
+    }
+
+    fn check(args: &RecordArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        let output = ctx.path(&args.output);
+        let folder = output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        if folder.exists() && !folder.is_dir() {
+            eyre::bail!("--output {}: {} is not a folder", output.display(), folder.display());
+        }
+        Ok(args.dataflow.iter().map(|d| ctx.path(d)).collect())
     }
 }

@@ -45,6 +45,15 @@ impl Node for ReplayNode {
         let recording = ctx.path(&args.recording);
         Ok(Launch::Own(Box::new(move |node, events| run_replay(node, events, &recording, &args.source, speed))))
     }
+
+    fn check(args: &ReplayArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        if !(args.speed.is_finite() && args.speed > 0.0) {
+            eyre::bail!("--speed must be positive, got {}", args.speed);
+        }
+        let recording = ctx.path(&args.recording);
+        crate::recording::read_recording(&recording)?;
+        Ok(vec![recording])
+    }
 }
 
 /// The `replay` node: republishes the recorded outputs of node `source` (topics `source/*`) as

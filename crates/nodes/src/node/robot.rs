@@ -2,6 +2,8 @@
 //! the motion gate once more ([`crate::arm`]) before it becomes URScript; the state goes out on
 //! each `tick`.
 
+use std::path::PathBuf;
+
 use std::time::Instant;
 
 use dora_node_api::{DoraArray, MetadataParameters};
@@ -44,6 +46,10 @@ impl Node for RobotNode {
     fn build(args: RobotArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         Ok(Launch::Stage(Box::new(RobotStage::open(args.robot.load(ctx)?))))
     }
+
+    fn check(args: &RobotArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        Ok(vec![args.robot.check(ctx)?])
+    }
 }
 
 /// The robot node's stage: commands in (checked against the envelope once more), state out on
@@ -81,7 +87,7 @@ impl Arm for UrArm<'_> {
                 driver.move_joints(id, &last, s.joint_acceleration, v.max(1e-3))
             }
             MoveKind::Linear => {
-                let from = s.model.forward(&first).translation.vector;
+                let from = s.envelope.arm.forward(&first).translation.vector;
                 let v = (m.flange.translation.vector - from).norm() / seconds;
                 driver.move_linear(id, &pose_to_ur(&m.flange), s.linear_acceleration, v.max(1e-4))
             }
@@ -119,7 +125,7 @@ impl Stage for RobotStage {
                 let command = read_robot_command(m, data)?;
                 let s = &self.settings;
                 let mut arm = UrArm { driver: self.link.device.as_mut(), settings: s };
-                if let Err(e) = self.gate.command(&s.model, &s.envelope, command, &mut arm) {
+                if let Err(e) = self.gate.command(&s.envelope, command, &mut arm) {
                     eprintln!("warning: robot: {e}");
                 }
             }

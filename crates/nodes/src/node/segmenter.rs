@@ -4,6 +4,8 @@
 //! precomputed mask (`<dir>/<frame_id>.png`) on each `depth`; `hsv` thresholds the RGB `image` by
 //! the profile's tag colour; `onnx` runs the learned U-Net on each `depth`.
 
+use std::path::PathBuf;
+
 use dora_node_api::{DoraArray, MetadataParameters};
 use garmentflow_config::segmenter::{RegionSegmenter, SegmenterInput};
 
@@ -35,6 +37,11 @@ impl Node for SegmenterNode {
     fn build(args: SegmenterArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         let segmenter = RegionSegmenter::open(&args.profile.load(ctx)?, None)?;
         Ok(Launch::Stage(Box::new(SegmenterStage { segmenter })))
+    }
+
+    fn check(args: &SegmenterArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        // The profile checks that its model and sidecar exist; opening them needs ONNX Runtime.
+        Ok(vec![args.profile.check(ctx)?])
     }
 }
 

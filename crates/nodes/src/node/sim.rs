@@ -18,16 +18,14 @@ use std::convert::Infallible;
 use std::path::PathBuf;
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
-use garmentflow_config::hardware::RobotSettings;
 use garmentflow_executive::{ExecutiveConfig, GripperState, MotionCommand, RobotState};
 use garmentflow_motion::ur::max_step;
-use garmentflow_motion::Joints;
+use garmentflow_motion::{Envelope, Joints};
 use garmentflow_sim::render::{rasterise, scene_triangles, sensor_depth_into};
 use garmentflow_types::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::{CellLayout, SimCell};
 
-use crate::args::RobotArg;
 use crate::arm::{Arm, ArmGate};
 use crate::message::cell::{
     gripper_state_message, outcome_message, read_gripper_command, read_robot_command, robot_state_message, Outcome,
@@ -41,11 +39,9 @@ pub struct SimNode;
 /// Arguments of `garmentflow node sim`.
 #[derive(clap::Args, Debug)]
 pub struct SimArgs {
-    /// The simulated cell's layout (config/sim.yaml).
+    /// The simulated cell's layout (config/sim.yaml), with the safety envelope it names.
     #[arg(long, env = "GARMENTFLOW_SIM")]
     sim: PathBuf,
-    #[command(flatten)]
-    robot: RobotArg,
     /// The executive's configuration: a grasp is judged at its `lift_height` (0.4 m without it).
     #[arg(long, env = "GARMENTFLOW_EXECUTIVE")]
     executive: Option<PathBuf>,
@@ -93,7 +89,6 @@ impl Node for SimNode {
         };
         let settings = SimSettings {
             layout: ctx.path(&args.sim),
-            robot: args.robot.load(ctx)?,
             scenario: args.scenario,
             seed: args.seed,
             garment: args.garment,
@@ -102,6 +97,38 @@ impl Node for SimNode {
         };
         Ok(Launch::Stage(Box::new(SimStage::open(settings)?)))
     }
+
+    fn check(args: &SimArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        let layout_file = ctx.path(&args.sim);
+        let layout = CellLayout::from_yaml_file(&layout_file)?;
+        Scenario::named(&args.scenario, args.seed, args.garment.as_deref())?;
+        let mut read = vec![layout_file.clone(), layout.camera_file.clone()];
+        layout.envelope.check_joints(&layout.envelope.arm, &layout.start_joints).map_err(|refusal| {
+            eyre::eyre!("{}: start_joints are outside the safety envelope: {refusal}", layout_file.display())
+        })?;
+        if let Some(path) = &args.executive {
+            let path = ctx.path(path);
+            let executive = ExecutiveConfig::from_yaml_file(&path)?;
+            if executive.open_width > layout.gripper.max_width {
+                eyre::bail!(
+                    "{}: gripper open_width {} m is wider than the simulated gripper's stroke {} m ({})",
+                    path.display(),
+                    executive.open_width,
+                    layout.gripper.max_width,
+                    layout_file.display()
+                );
+            }
+            if executive.envelope != layout.envelope {
+                eyre::bail!(
+                    "{} and {} name different safety envelopes: the cell has one",
+                    path.display(),
+                    layout_file.display()
+                );
+            }
+            read.push(path);
+        }
+        Ok(read)
+    }
 }
 
 /// What the sim node is built from.
@@ -109,8 +136,6 @@ impl Node for SimNode {
 pub struct SimSettings {
     /// `config/sim.yaml`.
     pub layout: PathBuf,
-    /// The arm's settings (its envelope and kinematics check every motion).
-    pub robot: RobotSettings,
     /// Scenario name (`fd`, `cr1` … `cr4`).
     pub scenario: String,
     /// Scenario seed.
@@ -126,7 +151,8 @@ pub struct SimSettings {
 /// The simulated cell as a stage.
 pub struct SimStage {
     cell: SimCell,
-    robot: RobotSettings,
+    /// The layout's envelope: every motion is checked against it, with its arm's kinematics.
+    envelope: Envelope,
     period: f64,
     lift_height: f64,
     next_frame: f64,
@@ -185,7 +211,7 @@ impl SimStage {
         Ok(Self {
             next_frame: cell.time(),
             cell,
-            robot: s.robot,
+            envelope: layout.envelope.clone(),
             period: s.period,
             lift_height: s.lift_height,
             frames: 0,
@@ -272,7 +298,7 @@ impl Stage for SimStage {
             "robot_command" => {
                 let command = read_robot_command(m, data)?;
                 let mut arm = SimArm { cell: &mut self.cell, trace: self.trace };
-                if let Err(e) = self.gate.command(&self.robot.model, &self.robot.envelope, command, &mut arm) {
+                if let Err(e) = self.gate.command(&self.envelope, command, &mut arm) {
                     eprintln!("warning: sim robot: {e}");
                 }
             }

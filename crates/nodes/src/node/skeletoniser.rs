@@ -1,5 +1,7 @@
 //! The `skeletoniser` node: the region's skeleton and its closeness-centrality centre.
 
+use std::path::PathBuf;
+
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_perception::centre_of;
 use garmentflow_skeletoniser::skeletonize;
@@ -26,6 +28,10 @@ impl Node for SkeletoniserNode {
 
     fn build(_: SkeletoniserArgs, _: &BuildContext) -> eyre::Result<Launch> {
         Ok(Launch::Stage(Box::new(Skeletoniser)))
+    }
+
+    fn check(_: &SkeletoniserArgs, _: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        Ok(Vec::new())
     }
 }
 

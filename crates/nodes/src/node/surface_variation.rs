@@ -1,6 +1,8 @@
 //! The `surface-variation` node: the region de-projected into a cloud, and the grasp point the
 //! profile's strategy picks from the candidates around the skeleton's centre.
 
+use std::path::PathBuf;
+
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_perception::{CloudStage, GraspParams, Strategy};
 use garmentflow_types::CameraModel;
@@ -41,6 +43,10 @@ impl Node for SurfaceVariationNode {
     fn build(args: SurfaceVariationArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         let profile = args.profile.load(ctx)?;
         Ok(Launch::Stage(Box::new(SurfaceVariation::new(args.camera.load(ctx)?, profile.strategy, profile.grasp))))
+    }
+
+    fn check(args: &SurfaceVariationArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        Ok(vec![args.profile.check(ctx)?, args.camera.check(ctx)?])
     }
 }
 

@@ -7,7 +7,7 @@
 //! lines are logged as they come, text only when it changes.
 
 use std::collections::VecDeque;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_config::hardware::RobotSettings;
@@ -64,6 +64,10 @@ impl Node for VizNode {
         };
         let stage = VizStage::open(&target, args.camera.load(ctx)?, args.robot.load(ctx)?, args.viz_every)?;
         Ok(Launch::Stage(Box::new(stage)))
+    }
+
+    fn check(args: &VizArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        Ok(vec![args.camera.check(ctx)?, args.robot.check(ctx)?])
     }
 }
 
@@ -179,7 +183,7 @@ impl Stage for VizStage {
             }
             "robot_state" => {
                 let joints = read_robot_state(meta, data)?.joints;
-                let flange = self.robot.model.forward(&joints);
+                let flange = self.robot.envelope.arm.forward(&joints);
                 let tool = flange * Translation3::new(0.0, 0.0, self.robot.envelope.tool_length);
                 self.log.tool(&tool, &joints)?;
             }
