@@ -52,27 +52,83 @@ pub enum Samples {
     U16(Vec<u16>),
 }
 
-/// Reads and decodes a PNG file.
-pub fn read_png(path: &Path) -> Result<DecodedPng, InputError> {
-    let bytes = std::fs::read(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
-    decode_png(&bytes).map_err(|message| InputError::new(path, message))
+/// The most pixels an image may claim: 4096 × 4096, well above any camera frame this project
+/// reads (a D435i's colour stream is at most 1920 × 1080). A header claiming more is refused
+/// before anything is allocated for it.
+pub const MAX_PIXELS: u64 = 4096 * 4096;
+
+/// The largest PNG file read (a 4096 × 4096 16-bit RGBA image stored uncompressed is 128 MiB).
+pub const MAX_PNG_BYTES: u64 = 128 << 20;
+
+/// Why PNG bytes could not be decoded.
+#[derive(Debug, thiserror::Error)]
+pub enum PngError {
+    /// The header is not a PNG's.
+    #[error("not a valid PNG: {0}")]
+    NotPng(#[source] png::DecodingError),
+    /// The header claims more pixels than [`MAX_PIXELS`].
+    #[error("the PNG claims {width}x{height} pixels, more than the {MAX_PIXELS} this reads")]
+    TooLarge {
+        /// Claimed width.
+        width: u32,
+        /// Claimed height.
+        height: u32,
+    },
+    /// The image data is damaged or truncated.
+    #[error("corrupt PNG data: {0}")]
+    Corrupt(#[source] png::DecodingError),
+    /// A palette image the decoder could not expand.
+    #[error("indexed PNG could not be expanded")]
+    Indexed,
 }
 
-/// Decodes PNG bytes; the error is a one-line description of what is wrong.
-pub fn decode_png(bytes: &[u8]) -> Result<DecodedPng, String> {
+/// Reads a file of at most [`MAX_PNG_BYTES`].
+fn read_bytes(path: &Path) -> Result<Vec<u8>, InputError> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|e| InputError::io(path, "cannot read file", e))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_PNG_BYTES + 1).read_to_end(&mut bytes).map_err(|e| InputError::io(path, "cannot read file", e))?;
+    if bytes.len() as u64 > MAX_PNG_BYTES {
+        return Err(InputError::new(path, format!("larger than {} MiB: not an image this reads", MAX_PNG_BYTES >> 20)));
+    }
+    Ok(bytes)
+}
+
+/// Refuses a header claiming more than [`MAX_PIXELS`].
+fn check_size(info: &png::Info) -> Result<(), PngError> {
+    if u64::from(info.width) * u64::from(info.height) > MAX_PIXELS {
+        return Err(PngError::TooLarge { width: info.width, height: info.height });
+    }
+    Ok(())
+}
+
+/// Reads and decodes a PNG file.
+pub fn read_png(path: &Path) -> Result<DecodedPng, InputError> {
+    let bytes = read_bytes(path)?;
+    decode_png(&bytes).map_err(|e| {
+        let message = e.to_string();
+        InputError { source: Some(Box::new(e)), ..InputError::new(path, message) }
+    })
+}
+
+/// Decodes PNG bytes, refusing headers that claim more than [`MAX_PIXELS`] before allocating.
+pub fn decode_png(bytes: &[u8]) -> Result<DecodedPng, PngError> {
     let mut decoder = png::Decoder::new(Cursor::new(bytes));
     decoder.set_transformations(png::Transformations::EXPAND);
-    let mut reader = decoder.read_info().map_err(|e| format!("not a valid PNG: {e}"))?;
-    let size = reader.output_buffer_size().ok_or("PNG too large to decode")?;
+    let mut reader = decoder.read_info().map_err(PngError::NotPng)?;
+    check_size(reader.info())?;
+    let size = reader
+        .output_buffer_size()
+        .ok_or(PngError::TooLarge { width: reader.info().width, height: reader.info().height })?;
     let mut buf = vec![0u8; size];
-    let info = reader.next_frame(&mut buf).map_err(|e| format!("corrupt PNG data: {e}"))?;
+    let info = reader.next_frame(&mut buf).map_err(PngError::Corrupt)?;
     buf.truncate(info.buffer_size());
     let channels = match info.color_type {
         png::ColorType::Grayscale => Channels::Gray,
         png::ColorType::GrayscaleAlpha => Channels::GrayAlpha,
         png::ColorType::Rgb => Channels::Rgb,
         png::ColorType::Rgba => Channels::Rgba,
-        png::ColorType::Indexed => return Err("indexed PNG could not be expanded".into()),
+        png::ColorType::Indexed => return Err(PngError::Indexed),
     };
     let samples = match info.bit_depth {
         png::BitDepth::Sixteen => Samples::U16(buf.chunks_exact(2).map(|b| u16::from_be_bytes([b[0], b[1]])).collect()),
@@ -85,7 +141,7 @@ pub fn decode_png(bytes: &[u8]) -> Result<DecodedPng, String> {
 /// (`width × height` values, e.g. the buffer the frame is sent in), refusing any other kind or
 /// size of image before a pixel is decoded.
 pub fn read_gray16_into(path: &Path, width: u32, height: u32, out: &mut [u16]) -> Result<(), InputError> {
-    let bytes = std::fs::read(path).map_err(|e| InputError::new(path, format!("cannot read file: {e}")))?;
+    let bytes = read_bytes(path)?;
     let fail = |message: String| InputError::new(path, message);
     let mut reader =
         png::Decoder::new(Cursor::new(&bytes[..])).read_info().map_err(|e| fail(format!("not a valid PNG: {e}")))?;
@@ -178,6 +234,35 @@ mod tests {
         assert!(err.contains("must be 16-bit with one channel"), "{err}");
         assert!(read_gray16_into(&depth, 3, 2, &mut [0; 5]).is_err(), "a buffer of the wrong size");
         std::fs::remove_dir_all(dir).ok();
+    }
+
+    /// A small valid PNG whose IHDR is rewritten to claim `width × height` (CRC fixed up).
+    fn claiming(width: u32, height: u32) -> Vec<u8> {
+        let dir = std::env::temp_dir().join(format!("gf-png-claim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        write_gray16(&dir.join("s.png"), 2, 2, &[1, 2, 3, 4]).unwrap();
+        let mut bytes = std::fs::read(dir.join("s.png")).unwrap();
+        std::fs::remove_dir_all(dir).ok();
+        // Signature (8), length (4), "IHDR" (4), then width and height.
+        bytes[16..20].copy_from_slice(&width.to_be_bytes());
+        bytes[20..24].copy_from_slice(&height.to_be_bytes());
+        let crc = bytes[12..29].iter().fold(!0u32, |mut c, &b| {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 == 1 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+            }
+            c
+        });
+        bytes[29..33].copy_from_slice(&(!crc).to_be_bytes());
+        bytes
+    }
+
+    #[test]
+    fn a_header_claiming_a_huge_image_is_refused_before_allocating() {
+        let e = decode_png(&claiming(20_000, 20_000)).unwrap_err();
+        assert!(matches!(e, PngError::TooLarge { width: 20_000, height: 20_000 }), "{e}");
+        // At the limit the header passes; the (missing) data is then corrupt, not a panic.
+        assert!(matches!(decode_png(&claiming(4096, 4096)), Err(PngError::Corrupt(_))));
     }
 
     #[test]
