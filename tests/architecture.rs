@@ -29,7 +29,9 @@ const LAYERS: &[(&str, u32)] = &[
     ("garmentflow-dataset", 4),
     // Adapters: the dora nodes, then the one binary.
     ("garmentflow-nodes", 5),
-    ("garmentflow", 6),
+    // The benchmarks (they run the whole cell in lockstep), then the one binary.
+    ("garmentflow-bench", 6),
+    ("garmentflow", 7),
 ];
 
 /// Libraries that may enter the build in one crate only.

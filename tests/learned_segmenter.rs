@@ -310,16 +310,16 @@ fn tagged_points_to_a_point_model_used_from_rust() {
     // The baselines in the grasping benchmark: on a simulated folded shirt, each strategy either
     // grasps at the model's point (the physics judges it; an unreachable point is not executed)
     // or reports that the model found no tag.
-    let trials_json = dir.join("trials.json");
+    let trials_json = dir.join("trials.jsonl");
     let table = run(Command::new(env!("CARGO_BIN_EXE_garmentflow"))
         .args(["eval", "grasping", "--scenarios", "fd", "--scenes", "1", "--jobs", "1"])
         .args(["--strategies", "predicted-point,predicted-point-o", "--point-model", model.to_str().unwrap()])
-        .args(["--json", trials_json.to_str().unwrap()])
+        .args(["--results", trials_json.to_str().unwrap()])
         .current_dir(repo()));
-    assert!(table.contains("| predicted-point |") && table.contains("| predicted-point-o |"), "{table}");
-    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&trials_json).unwrap()).unwrap();
-    let trials = doc["trials"].as_array().unwrap();
-    assert_eq!(trials.len(), 2, "{doc}");
+    assert!(table.contains("| B1: Predicted-Point |") && table.contains("| B2: Predicted-Point-o |"), "{table}");
+    let text = std::fs::read_to_string(&trials_json).unwrap();
+    let trials: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(trials.len(), 2, "{text}");
     let notes: Vec<&str> = trials.iter().map(|t| t["note"].as_str().unwrap()).collect();
     let no_tag = "no grasp: the point model found no tag";
     assert_eq!(notes[0] == no_tag, notes[1] == no_tag, "one prediction per scene serves both: {notes:?}");

@@ -67,16 +67,17 @@ fn the_simulated_cell_runs_the_same_every_time() {
 
 #[test]
 fn a_hanging_trial_reports_the_whole_task() {
-    let json = temp("hanging").join("trials.json");
+    let json = temp("hanging").join("trials.jsonl");
     let args = ["eval", "hanging", "--garments", "TS", "--configs", "fd", "--seconds", "40", "--settle", "5"];
     let args = [&args[..], &["--profile", "config/regions/collar.yaml"]].concat();
-    let out = garmentflow_in(&repo(), &args).args(["--json", json.to_str().unwrap()]).output().unwrap();
+    let out = garmentflow_in(&repo(), &args).args(["--results", json.to_str().unwrap()]).output().unwrap();
     let (stdout, err) = text(&out);
     assert!(out.status.success(), "{err}");
-    assert!(stdout.starts_with("| initial config. | TS | overall |\n|---|---|---|\n| fd |"), "{stdout}");
-    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let [trial] = doc["trials"].as_array().unwrap().as_slice() else { panic!("one trial: {doc}") };
-    assert_eq!((&trial["garment"], &trial["config"], &trial["seed"]), (&"TS".into(), &"fd".into(), &1.into()));
+    assert!(stdout.contains("| initial config. | TS | overall |\n|---|---|---|\n| fd |"), "{stdout}");
+    let text = std::fs::read_to_string(&json).unwrap();
+    let doc: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let trial = &doc;
+    assert_eq!((&trial["garment"], &trial["configuration"], &trial["seed"]), (&"TS".into(), &"fd".into(), &1.into()));
     // The tree ran to its end on its first attempt; the physics saw the collar lifted.
     let run = &trial["run"];
     assert_eq!(
@@ -88,8 +89,8 @@ fn a_hanging_trial_reports_the_whole_task() {
     assert!((run["sim_time"].as_f64().unwrap() - (ended + 5.0)).abs() < 0.06, "settles 5 s after the end: {doc}");
     // Carried over the rod, released beyond it, the arm gone home: the shirt still hangs there
     // 5 s later, by the physics' account, and the table counts it.
-    assert_eq!(trial["hung"], true, "{doc}");
-    assert!(stdout.contains("| fd | 1/1 | 1/1 |"), "{stdout}");
+    assert_eq!(trial["outcome"], "success", "{doc}");
+    assert!(stdout.contains("| fd | 1/1 | 100 % (1/1) [21–100] |"), "{stdout}");
 }
 
 #[test]

@@ -149,7 +149,8 @@ fn bad_layouts_and_scenes_are_refused_with_the_reason() {
 
 #[test]
 fn grasp_strategies_are_scored_by_the_physics_on_the_same_scenes() {
-    let json = temp("grasping").with_extension("json");
+    let json = temp("grasping").with_extension("jsonl");
+    let _ = std::fs::remove_file(&json);
     let out = garmentflow(&[
         "eval",
         "grasping",
@@ -159,22 +160,75 @@ fn grasp_strategies_are_scored_by_the_physics_on_the_same_scenes() {
         "2",
         "--strategies",
         "ours,centroid",
-        "--json",
+        "--results",
         json.to_str().unwrap(),
     ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.starts_with("| method | fd | all |"), "{stdout}");
-    assert!(stdout.contains("| ours |") && stdout.contains("| centroid |"), "{stdout}");
-    let doc: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
-    let trials = doc["trials"].as_array().unwrap();
-    assert_eq!(trials.len(), 4, "two scenes, two strategies: {doc}");
-    for t in trials {
+    assert!(stdout.contains("| method | fd | all |"), "{stdout}");
+    assert!(stdout.contains("| Our Method |") && stdout.contains("| centroid of the region"), "{stdout}");
+    let text = std::fs::read_to_string(&json).unwrap();
+    let trials: Vec<serde_json::Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(trials.len(), 4, "two scenes, two strategies: {text}");
+    for t in &trials {
         assert!(t["note"].as_str().is_some_and(|n| !n.is_empty()), "{t}");
+        assert_eq!(t["benchmark"], "grasping", "{t}");
+        assert!(t["revision"].as_str().is_some_and(|r| !r.is_empty()), "{t}");
     }
     // On the folded shirt the collar is in plain view: the paper's method lifts it.
-    let ours: Vec<_> = trials.iter().filter(|t| t["strategy"] == "ours").collect();
-    assert!(ours.iter().any(|t| t["success"] == true), "{doc}");
+    let ours: Vec<_> = trials.iter().filter(|t| t["method"] == "ours").collect();
+    assert!(ours.iter().any(|t| t["outcome"] == "success"), "{text}");
+    // A trial's command reruns it alone and prints the same outcome as one JSON line.
+    let t = &trials[3];
+    let words: Vec<&str> = t["command"].as_str().unwrap().split(' ').skip(1).collect();
+    let again = garmentflow(&words);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let line = String::from_utf8_lossy(&again.stdout);
+    let [one] = line.lines().collect::<Vec<_>>()[..] else { panic!("one line: {line}") };
+    let rerun: serde_json::Value = serde_json::from_str(one).unwrap();
+    for key in ["method", "configuration", "seed", "outcome", "failure", "note"] {
+        assert_eq!(rerun[key], t[key], "{key}: {one} vs {t}");
+    }
+    // Resuming a complete run runs nothing more; a fresh run into the same file is refused.
+    let resumed = garmentflow(&[
+        "eval",
+        "grasping",
+        "--scenarios",
+        "fd",
+        "--scenes",
+        "2",
+        "--strategies",
+        "ours,centroid",
+        "--results",
+        json.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    assert_eq!(std::fs::read_to_string(&json).unwrap(), text, "nothing appended");
+    let refused =
+        garmentflow(&["eval", "grasping", "--scenarios", "fd", "--scenes", "1", "--results", json.to_str().unwrap()]);
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("--resume"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+    // The report reads the file and writes a chart and the page.
+    let charts = temp("charts");
+    let page = charts.join("results.md");
+    let report = garmentflow(&[
+        "eval",
+        "report",
+        json.to_str().unwrap(),
+        "--charts",
+        charts.to_str().unwrap(),
+        "--page",
+        page.to_str().unwrap(),
+    ]);
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    assert!(charts.join("grasping-1.png").is_file());
+    let page = std::fs::read_to_string(&page).unwrap();
+    assert!(page.contains("## Table II: grasping") && page.contains("![grasping-1](grasping-1.png)"), "{page}");
+    let _ = std::fs::remove_dir_all(&charts);
     let _ = std::fs::remove_file(&json);
     // A profile that cannot segment new scenes, and an unknown strategy.
     let dir = temp("masks");

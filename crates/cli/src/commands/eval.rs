@@ -16,8 +16,26 @@ use garmentflow_segmenter::onnx::OnnxSegmenter;
 use garmentflow_segmenter::{read_mask_png, Segmenter};
 use garmentflow_types::InputError;
 
-use super::grasping::{evaluate, markdown as grasping_markdown, GraspingEval};
-use super::hanging::{evaluate as hanging_evaluate, markdown as hanging_markdown, HangingEval};
+use garmentflow_bench::grasping::GraspingEval;
+use garmentflow_bench::hanging::HangingEval;
+use garmentflow_bench::progress::Progress;
+use garmentflow_bench::record::{read_records, revision, ResultsSink, TrialKey, TrialRecord};
+use garmentflow_bench::{report, BenchError};
+use std::collections::BTreeSet;
+
+/// A benchmark's error as the binary reports it: the message and its chain of sources.
+fn report_error(e: BenchError) -> String {
+    let mut text = e.to_string();
+    let mut source = std::error::Error::source(&e);
+    while let Some(s) = source {
+        let line = s.to_string();
+        if !text.contains(&line) {
+            text += &format!(": {line}");
+        }
+        source = s.source();
+    }
+    text
+}
 
 /// Arguments of `garmentflow eval`.
 #[derive(Args)]
@@ -85,9 +103,8 @@ enum What {
         /// Override the insertion depth, metres.
         #[arg(long)]
         insert_depth: Option<f64>,
-        /// Also write every trial as JSON here.
-        #[arg(long)]
-        json: Option<PathBuf>,
+        #[command(flatten)]
+        results: ResultsArgs,
     },
     /// The whole task — perception, tree, physics — on each garment, folded and crumpled; a
     /// trial succeeds when the garment rests on the peg at the end (Table III).
@@ -120,10 +137,35 @@ enum What {
         /// Simulated seconds the physics settles after the tree ends, before the verdict.
         #[arg(long, default_value_t = 5.0)]
         settle: f64,
-        /// Also write every trial as JSON here.
-        #[arg(long)]
-        json: Option<PathBuf>,
+        #[command(flatten)]
+        results: ResultsArgs,
     },
+    /// The tables of result files in the paper's layout, with 95 % Wilson intervals, the paired
+    /// test of ours against each baseline and the failure classes; optionally the charts and
+    /// the results page.
+    Report {
+        /// Result files (JSON lines from `eval grasping|hanging --results`).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Write PNG charts into this folder.
+        #[arg(long)]
+        charts: Option<PathBuf>,
+        /// Write the results page here (markdown: the tables, the charts, how to rerun).
+        #[arg(long)]
+        page: Option<PathBuf>,
+    },
+}
+
+/// Where a benchmark's trial records go.
+#[derive(Args, Debug, Clone)]
+struct ResultsArgs {
+    /// Append every trial as one JSON line to this file as it finishes (`-`: print the lines on
+    /// stdout and nothing else). The table is printed from the file's records at the end.
+    #[arg(long)]
+    results: Option<PathBuf>,
+    /// Carry on a run whose result file already holds trials: those are skipped.
+    #[arg(long, requires = "results")]
+    resume: bool,
 }
 
 fn split_of(name: &str) -> Result<Split, String> {
@@ -176,30 +218,91 @@ fn segmentation(
     Ok(())
 }
 
-fn grasping(e: &GraspingEval, json: Option<&Path>) -> Result<(), InputError> {
-    let trials = evaluate(e)?;
-    print!("{}", grasping_markdown(&trials, &e.scenarios, &e.strategies));
-    json.map_or(Ok(()), |path| write_trials(path, &trials))
+/// Runs a benchmark: records appended as trials finish, a progress bar, the table at the end.
+fn benchmark(
+    results: &ResultsArgs,
+    total: impl FnOnce(&BTreeSet<TrialKey>) -> u64,
+    run: impl FnOnce(&BTreeSet<TrialKey>, &str, &mut dyn FnMut(Result<TrialRecord, BenchError>)) -> Result<(), BenchError>,
+) -> Result<(), BenchError> {
+    let (mut sink, done) = match &results.results {
+        Some(path) => {
+            let (sink, done) = ResultsSink::open(path, results.resume)?;
+            (Some(sink), done)
+        }
+        None => (None, BTreeSet::new()),
+    };
+    let revision = revision();
+    let mut progress = Progress::new(total(&done));
+    let mut records = Vec::new();
+    let mut write_error = None;
+    let mut setup_errors = 0;
+    run(&done, &revision, &mut |r| match r {
+        Ok(record) => {
+            let line = format!(
+                "{} {} {} seed {}: {} ({})",
+                record.method,
+                record.configuration,
+                record.garment,
+                record.seed,
+                if record.success() { "success" } else { "failure" },
+                record.note
+            );
+            progress.record(&record, &line);
+            if let Some(sink) = sink.as_mut() {
+                if let Err(e) = sink.write(&record) {
+                    write_error.get_or_insert(e);
+                }
+            }
+            records.push(record);
+        }
+        Err(e) => {
+            setup_errors += 1;
+            progress.println(&format!("error: {e}"));
+        }
+    })?;
+    progress.finish();
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    let to_stdout = results.results.as_deref() == Some(Path::new("-"));
+    if !to_stdout {
+        // The table covers the whole file when resuming, not only this run's part.
+        let all = match &results.results {
+            Some(path) => read_records(path)?,
+            None => records,
+        };
+        print!("{}", report::markdown(&all));
+    }
+    if setup_errors > 0 {
+        return Err(BenchError::Trial(format!("{setup_errors} trial(s) could not be set up (see above)")));
+    }
+    Ok(())
 }
 
-/// Writes `{"trials": [...]}`.
-fn write_trials(path: &Path, trials: &impl serde::Serialize) -> Result<(), InputError> {
-    let text = serde_json::to_string_pretty(&serde_json::json!({ "trials": trials }))
-        .map_err(|err| InputError::new(path, err.to_string()))?;
-    std::fs::write(path, text).map_err(|err| InputError::new(path, format!("cannot write: {err}")))
-}
-
-fn hanging(e: &HangingEval, json: Option<&Path>) -> Result<(), InputError> {
-    let trials = hanging_evaluate(e).map_err(|m| InputError::new(&e.dataflow, m))?;
-    print!("{}", hanging_markdown(&trials, &e.garments, &e.configs));
-    json.map_or(Ok(()), |path| write_trials(path, &trials))
+fn report_files(files: &[PathBuf], charts: Option<&Path>, page: Option<&Path>) -> Result<(), BenchError> {
+    let records = report::read_all(files)?;
+    let tables = report::markdown(&records);
+    print!("{tables}");
+    let written = match charts {
+        Some(dir) => report::charts(&records, dir)?,
+        None => Vec::new(),
+    };
+    if let Some(page) = page {
+        let text = report::page(&records, files, &written, page);
+        std::fs::write(page, text).map_err(|e| BenchError::Results {
+            path: page.to_path_buf(),
+            what: format!("cannot write: {e}"),
+            source: Some(e),
+        })?;
+    }
+    Ok(())
 }
 
 /// Runs `garmentflow eval`.
 pub fn run(args: &EvalArgs) -> ExitCode {
     let result = match &args.what {
         What::Segmentation { model, data, splits, json, threads } => {
-            segmentation(model, data, splits, json.as_deref(), *threads)
+            segmentation(model, data, splits, json.as_deref(), *threads).map_err(|e| e.to_string())
         }
         What::Grasping {
             layout,
@@ -213,7 +316,7 @@ pub fn run(args: &EvalArgs) -> ExitCode {
             lift,
             executive,
             insert_depth,
-            json,
+            results,
         } => {
             let insert_depth = match insert_depth {
                 Some(d) => *d,
@@ -230,15 +333,26 @@ pub fn run(args: &EvalArgs) -> ExitCode {
                 profile: profile.clone(),
                 scenarios: scenarios.clone(),
                 seeds: (*first_seed..first_seed.saturating_add(*scenes)).collect(),
-                strategies: strategies.clone(),
+                methods: strategies.clone(),
                 point_model: point_model.clone(),
                 jobs: *jobs,
                 insert_depth,
                 lift: *lift,
             };
-            grasping(&e, json.as_deref())
+            let all = (e.scenarios.len() * e.seeds.len() * e.methods.len()) as u64;
+            benchmark(
+                results,
+                |done| all.saturating_sub(done.len() as u64),
+                |done, revision, each| {
+                    e.run(done, revision, |scene| match scene {
+                        Ok(records) => records.into_iter().for_each(|r| each(Ok(r))),
+                        Err(err) => each(Err(err)),
+                    })
+                },
+            )
+            .map_err(report_error)
         }
-        What::Hanging { dataflow, garments, configs, trials, first_seed, profile, jobs, seconds, settle, json } => {
+        What::Hanging { dataflow, garments, configs, trials, first_seed, profile, jobs, seconds, settle, results } => {
             let e = HangingEval {
                 dataflow: dataflow.clone(),
                 garments: garments.clone(),
@@ -249,7 +363,16 @@ pub fn run(args: &EvalArgs) -> ExitCode {
                 seconds: *seconds,
                 settle: *settle,
             };
-            hanging(&e, json.as_deref())
+            let all = (e.garments.len() * e.configs.len() * e.seeds.len()) as u64;
+            benchmark(
+                results,
+                |done| all.saturating_sub(done.len() as u64),
+                |done, revision, each| e.run(done, revision, each),
+            )
+            .map_err(report_error)
+        }
+        What::Report { files, charts, page } => {
+            report_files(files, charts.as_deref(), page.as_deref()).map_err(report_error)
         }
     };
     match result {

@@ -3,8 +3,6 @@
 pub mod config;
 pub mod eval;
 pub mod grasp;
-pub mod grasping;
-pub mod hanging;
 pub mod label;
 pub mod latency;
 pub mod node;
@@ -12,4 +10,3 @@ pub mod peer;
 pub mod recording;
 pub mod sim;
 pub mod tree;
-pub mod workers;

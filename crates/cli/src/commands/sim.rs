@@ -15,7 +15,7 @@ use garmentflow_types::png_io::{write_gray16, write_rgb8};
 use garmentflow_types::rng::Rng;
 use garmentflow_types::InputError;
 
-use super::workers::in_parallel;
+use garmentflow_bench::workers::in_parallel;
 use garmentflow_nodes::cellrun::{run_cell, CellPlan};
 
 /// Arguments of `garmentflow sim`.
