@@ -131,6 +131,7 @@ fn bad_layouts_and_scenes_are_refused_with_the_reason() {
     let bad = dir.join("sim.yaml");
     std::fs::write(&bad, text.replace("timestep: 0.008", "timestep: 0.5")).unwrap();
     std::fs::copy(repo().join("config/camera.yaml"), dir.join("camera.yaml")).unwrap();
+    std::fs::copy(repo().join("config/safety.yaml"), dir.join("safety.yaml")).unwrap();
     let out = garmentflow(&["sim", "--layout", bad.to_str().unwrap(), "world"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1));

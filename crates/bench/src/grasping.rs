@@ -125,8 +125,10 @@ impl GraspingEval {
         let (layout, profile) = self.check()?;
         let profile_name = self.profile.display().to_string();
         let mut scenes: Vec<(String, u64, Vec<String>)> = Vec::new();
-        for scenario in &self.scenarios {
-            for &seed in &self.seeds {
+        // Seed by seed across the scenarios, so that a run stopped early (and resumed later)
+        // has covered every configuration alike.
+        for &seed in &self.seeds {
+            for scenario in &self.scenarios {
                 let garment = scene_garment(scenario, seed)?;
                 let todo: Vec<String> = self
                     .methods

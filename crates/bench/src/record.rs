@@ -272,26 +272,32 @@ pub fn shell_word(word: &str) -> String {
     }
 }
 
+/// A record for tests: `method` on scene `seed` of `configuration`, with fixed timings.
+#[cfg(test)]
+pub(crate) fn sample(method: &str, configuration: &str, seed: u64, success: bool) -> TrialRecord {
+    TrialRecord {
+        benchmark: Benchmark::Grasping,
+        method: method.into(),
+        configuration: configuration.into(),
+        garment: "TS".into(),
+        seed,
+        profile: "collar.yaml".into(),
+        outcome: if success { Outcome::Success } else { Outcome::Failure },
+        failure: (!success).then_some(FailureClass::NotGrasped),
+        note: "closed on nothing".into(),
+        timings: Timings { wall_s: 1.0, sim_s: 2.0 },
+        revision: "r1".into(),
+        command: "garmentflow eval grasping --results -".into(),
+        run: None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn record(seed: u64, outcome: Outcome) -> TrialRecord {
-        TrialRecord {
-            benchmark: Benchmark::Grasping,
-            method: "ours".into(),
-            configuration: "fd".into(),
-            garment: "TS".into(),
-            seed,
-            profile: "config/regions/collar.yaml".into(),
-            outcome,
-            failure: (outcome == Outcome::Failure).then_some(FailureClass::NotGrasped),
-            note: "closed on nothing".into(),
-            timings: Timings { wall_s: 1.5, sim_s: 4.0 },
-            revision: "abc".into(),
-            command: "garmentflow eval grasping --results -".into(),
-            run: None,
-        }
+        sample("ours", "fd", seed, outcome == Outcome::Success)
     }
 
     #[test]

@@ -406,24 +406,9 @@ pub fn charts(records: &[TrialRecord], dir: &Path) -> Result<Vec<std::path::Path
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::{Outcome, Timings};
 
     fn trial(method: &str, config: &str, seed: u64, ok: bool) -> TrialRecord {
-        TrialRecord {
-            benchmark: Benchmark::Grasping,
-            method: method.into(),
-            configuration: config.into(),
-            garment: "TS".into(),
-            seed,
-            profile: "collar.yaml".into(),
-            outcome: if ok { Outcome::Success } else { Outcome::Failure },
-            failure: (!ok).then_some(FailureClass::NotGrasped),
-            note: String::new(),
-            timings: Timings { wall_s: 1.0, sim_s: 2.0 },
-            revision: "r1".into(),
-            command: String::new(),
-            run: None,
-        }
+        crate::record::sample(method, config, seed, ok)
     }
 
     #[test]
@@ -536,4 +521,76 @@ pub fn page(
     }
     let _ = writeln!(out, "## How the simulated cell differs from the paper's\n\n{DIFFERENCES}");
     out
+}
+
+/// How two runs of the same trials (before and after a change to the cell or the harness)
+/// compare: how many outcomes agree, which way the others flipped, each method's successes
+/// in both, McNemar's exact test of "the change moves no outcome on balance", and the time.
+pub fn compare(before: &[TrialRecord], after: &[TrialRecord]) -> String {
+    // Trials are the same when everything but the perception's file name and the time agree.
+    let key = |r: &TrialRecord| (r.benchmark, r.method.clone(), r.configuration.clone(), r.garment.clone(), r.seed);
+    let after_by: BTreeMap<_, &TrialRecord> = after.iter().map(|r| (key(r), r)).collect();
+    let pairs: Vec<(&TrialRecord, &TrialRecord)> =
+        before.iter().filter_map(|b| after_by.get(&key(b)).map(|a| (b, *a))).collect();
+    let mut out = String::new();
+    if pairs.is_empty() {
+        out += "no trial is in both files\n";
+        return out;
+    }
+    let agree = pairs.iter().filter(|(b, a)| b.outcome == a.outcome).count();
+    let gained = pairs.iter().filter(|(b, a)| !b.success() && a.success()).count() as u64;
+    let lost = pairs.iter().filter(|(b, a)| b.success() && !a.success()).count() as u64;
+    let _ = writeln!(
+        out,
+        "{} trials in both: {agree} agree ({:.0} %); {gained} failure → success, {lost} success → failure \
+         (McNemar's exact p = {:.3})\n",
+        pairs.len(),
+        100.0 * agree as f64 / pairs.len() as f64,
+        mcnemar_exact(gained, lost)
+    );
+    let _ = writeln!(out, "| method | before | after | agree |");
+    let _ = writeln!(out, "|---|---|---|---|");
+    let all: Vec<&TrialRecord> = pairs.iter().map(|(b, _)| *b).collect();
+    for m in methods_of(&all) {
+        let these: Vec<_> = pairs.iter().filter(|(b, _)| b.method == m).collect();
+        let before = Rate::of(these.iter().map(|(b, _)| *b));
+        let after = Rate::of(these.iter().map(|(_, a)| *a));
+        let agree = these.iter().filter(|(b, a)| b.outcome == a.outcome).count();
+        let _ =
+            writeln!(out, "| {} | {} | {} | {agree}/{} |", display_name(&m), before.cell(), after.cell(), these.len());
+    }
+    let wall = |side: &dyn Fn(&(&TrialRecord, &TrialRecord)) -> f64| pairs.iter().map(side).sum::<f64>();
+    let (wb, wa) = (wall(&|p| p.0.timings.wall_s), wall(&|p| p.1.timings.wall_s));
+    let (sb, sa) = (wall(&|p| p.0.timings.sim_s), wall(&|p| p.1.timings.sim_s));
+    let _ = writeln!(
+        out,
+        "\nwork: {wb:.0} s before, {wa:.0} s after ({:.1}× faster); simulated {sb:.0} s before, {sa:.0} s after",
+        wb / wa.max(1e-9)
+    );
+    out
+}
+
+#[cfg(test)]
+mod compare_tests {
+    use super::*;
+
+    fn trial(seed: u64, ok: bool, wall: f64) -> TrialRecord {
+        let mut r = crate::record::sample("ours", "fd", seed, ok);
+        r.timings.wall_s = wall;
+        r.timings.sim_s = 1.0;
+        r
+    }
+
+    #[test]
+    fn a_comparison_counts_agreement_flips_and_speed() {
+        let before: Vec<_> = (1..=4).map(|s| trial(s, s <= 2, 4.0)).collect();
+        let after: Vec<_> = (1..=5).map(|s| trial(s, s != 2 && s != 4, 1.0)).collect();
+        let text = compare(&before, &after);
+        assert!(
+            text.starts_with("4 trials in both: 2 agree (50 %); 1 failure → success, 1 success → failure"),
+            "{text}"
+        );
+        assert!(text.contains("| Our Method | 50 % (2/4) [15–85] | 50 % (2/4) [15–85] | 2/4 |"), "{text}");
+        assert!(text.contains("16 s before, 4 s after (4.0× faster)"), "{text}");
+    }
 }

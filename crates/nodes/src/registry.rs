@@ -193,13 +193,12 @@ mod tests {
                 .into_iter()
                 .map(|(k, v)| (k.to_string(), v.to_string()))
                 .collect();
-        let argv: Vec<String> =
-            ["sim", "--sim", "s.yaml", "--robot", "r.yaml", "--seed", "3"].into_iter().map(String::from).collect();
+        let argv: Vec<String> = ["sim", "--sim", "s.yaml", "--seed", "3"].into_iter().map(String::from).collect();
         let m = parse(decl, &argv, Some(&env)).unwrap();
         assert_eq!(m.get_one::<u64>("seed"), Some(&3), "the args' flag wins");
         assert_eq!(m.get_one::<String>("scenario").map(String::as_str), Some("cr2"), "the env gives the rest");
-        let missing = parse(decl, &argv[..3], Some(&BTreeMap::new())).unwrap_err().to_string();
-        assert!(missing.contains("--robot"), "{missing}");
+        let missing = parse(decl, &argv[..1], Some(&BTreeMap::new())).unwrap_err().to_string();
+        assert!(missing.contains("--sim"), "{missing}");
     }
 
     #[test]

@@ -115,7 +115,8 @@ pub fn line_move(cell: &mut SimCell, id: u64, tool: &Isometry3<f64>, speed: f64)
 /// pre-grasp, a straight insertion at 5 cm/s to `grasp` and `depth` metres on along its approach
 /// (`grasp` put on the table top if perception put it under; the insertion stopping on the
 /// table), closing, and a straight lift of `lift` metres at 15 cm/s turning
-/// the tool to point down with its heading kept. Errors are unreachable poses.
+/// the tool to point down with its heading kept (skipped when the pads caught nothing or cloth
+/// off the region: that outcome is already decided). Errors are unreachable poses.
 pub fn grasp_along(
     cell: &mut SimCell,
     grasp: &Isometry3<f64>,
@@ -131,6 +132,13 @@ pub fn grasp_along(
     cell.command_gripper(1, 0.0, 40.0)?;
     if !cell.settle_devices(3.0) {
         return Err(SimError::Command("the gripper did not settle".into()));
+    }
+    // What the pads hold is fixed once they have closed (it changes only when they open), so
+    // a grasp that caught nothing, or caught cloth off the region, has failed whatever the lift
+    // does: it is not lifted. The outcome is the same; the 2.7 simulated seconds are saved.
+    let caught = cell.grasp_outcome(lift);
+    if caught.held_vertices == 0 || !caught.on_region {
+        return Ok(());
     }
     let closing = grasp.rotation * Vector3::x();
     let up = flange_at(cell, grasp.translation.vector + Vector3::new(0.0, 0.0, lift), closing.y.atan2(closing.x))

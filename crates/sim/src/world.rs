@@ -81,6 +81,27 @@ pub struct DepthNoise {
 }
 
 /// The whole cell layout, as `config/sim.yaml` gives it.
+/// MuJoCo's constraint solver (both solve the same convex problem; they differ in cost).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// Newton's method: few iterations, each factorising the constraint Hessian.
+    Newton,
+    /// Conjugate gradient: more, far cheaper iterations (MuJoCo's advice for large models such
+    /// as cloth with thousands of degrees of freedom).
+    Cg,
+}
+
+impl Solver {
+    /// The MJCF `solver` attribute.
+    pub fn mjcf_name(self) -> &'static str {
+        match self {
+            Solver::Newton => "Newton",
+            Solver::Cg => "CG",
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellLayout {
     /// The file it came from (for messages).
@@ -91,6 +112,11 @@ pub struct CellLayout {
     pub camera_file: PathBuf,
     /// Physics step, seconds.
     pub timestep: f64,
+    /// MuJoCo's constraint solver.
+    pub solver: Solver,
+    /// Its most iterations per step (it stops earlier once converged).
+    pub solver_iterations: u32,
+
     /// The table.
     pub table: Table,
     /// The peg.
@@ -118,6 +144,9 @@ struct RawLayout {
     camera: PathBuf,
     safety: PathBuf,
     timestep: f64,
+    solver: Solver,
+    solver_iterations: u32,
+
     fps: f64,
     start_joints: [f64; 6],
     table: Table,
@@ -156,6 +185,12 @@ impl CellLayout {
                 return Err(err(key, format!("{key} must be a positive number, not {v}")));
             }
         }
+        if !(1..=1000).contains(&raw.solver_iterations) {
+            return Err(err(
+                "solver_iterations",
+                format!("solver_iterations must be 1 to 1000, not {}", raw.solver_iterations),
+            ));
+        }
         if raw.timestep > 0.02 {
             return Err(err("timestep", format!("timestep {} s is too coarse for cloth (≤ 0.02)", raw.timestep)));
         }
@@ -176,6 +211,9 @@ impl CellLayout {
             camera,
             camera_file: camera_path,
             timestep: raw.timestep,
+            solver: raw.solver,
+            solver_iterations: raw.solver_iterations,
+
             table: raw.table,
             peg: raw.peg,
             gripper: raw.gripper,
@@ -248,8 +286,10 @@ pub fn mjcf(layout: &CellLayout, garments: &[PlacedGarment]) -> String {
     let _ = writeln!(x, "<mujoco model=\"garmentflow-cell\">");
     let _ = writeln!(
         x,
-        "  <option timestep=\"{}\" integrator=\"implicitfast\" cone=\"pyramidal\" iterations=\"30\" ls_iterations=\"10\"/>",
-        layout.timestep
+        "  <option timestep=\"{}\" integrator=\"implicitfast\" cone=\"pyramidal\" solver=\"{}\" iterations=\"{}\" ls_iterations=\"10\"/>",
+        layout.timestep,
+        layout.solver.mjcf_name(),
+        layout.solver_iterations
     );
     let _ = writeln!(x, "  <size memory=\"64M\"/>");
     // Collision classes: geoms are type 1 / affinity 2, garments type 2 / affinity 1, so cloth

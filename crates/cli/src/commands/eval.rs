@@ -140,6 +140,14 @@ enum What {
         #[command(flatten)]
         results: ResultsArgs,
     },
+    /// Two result files of the same trials (before and after a change) compared: outcomes that
+    /// agree, which way the rest flipped, each method's rate in both, the time each took.
+    Compare {
+        /// The result file before the change.
+        before: PathBuf,
+        /// The result file after it.
+        after: PathBuf,
+    },
     /// The tables of result files in the paper's layout, with 95 % Wilson intervals, the paired
     /// test of ours against each baseline and the failure classes; optionally the charts and
     /// the results page.
@@ -371,6 +379,11 @@ pub fn run(args: &EvalArgs) -> ExitCode {
             )
             .map_err(report_error)
         }
+        What::Compare { before, after } => (|| -> Result<(), BenchError> {
+            print!("{}", report::compare(&read_records(before)?, &read_records(after)?));
+            Ok(())
+        })()
+        .map_err(report_error),
         What::Report { files, charts, page } => {
             report_files(files, charts.as_deref(), page.as_deref()).map_err(report_error)
         }
