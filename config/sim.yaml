@@ -2,8 +2,8 @@
 # Frames: the robot base frame, metres, z up (the same as config/safety.yaml and executive.yaml).
 camera: camera.yaml          # the virtual D435i: intrinsics and pose from the real camera's file
 timestep: 0.008              # physics step, s (cloth is stable up to ~0.01 with implicitfast)
-solver: cg                   # MuJoCo's solver: cg (4x faster here on cloth, docs/results.md) or newton
-solver_iterations: 30        # most per step; it stops earlier once converged
+solver: cg                   # MuJoCo's solver: cg (about 3x less work than newton on cloth here) or newton
+solver_iterations: 100       # most per step (stops earlier once converged): at 30 CG shifts outcomes (results/checks)
 fps: 15                      # camera frames per simulated second
 safety: safety.yaml          # the arm model, the table's height and the tool length (stated there once)
 start_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]  # where the simulated arm is at the start (at home)
