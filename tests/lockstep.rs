@@ -152,7 +152,9 @@ fn the_cell_perceives_with_the_learned_segmenter_from_depth_alone() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("[Lift] attempt"), "{err}");
     assert!(err.contains("lifted: grasp succeeded"), "the collar was never lifted\n{err}");
-    assert!(stdout.starts_with("grasped"), "{stdout}");
+    // By the physics' account the collar was grasped (and, by the 25 s cut-off, may already be
+    // on the peg).
+    assert!(stdout.starts_with("grasped") || stdout.starts_with("hangs on the peg"), "{stdout}");
 }
 
 #[test]
