@@ -501,10 +501,23 @@ pub fn page(
         }
     }
     let _ = writeln!(out, "## Where the numbers come from\n");
+    let _ = writeln!(
+        out,
+        "Each result file, its trials, and the command that ran them (run again, it carries on \
+         where the file stops, so the same command completes a partial run):\n"
+    );
     for f in files {
-        let n = records.len();
-        let _ = writeln!(out, "- `{}`", f.display());
-        let _ = n;
+        let these: Vec<TrialRecord> = crate::record::read_records(f).unwrap_or_default();
+        let refs: Vec<&TrialRecord> = these.iter().collect();
+        let seeds: BTreeSet<u64> = these.iter().map(|r| r.seed).collect();
+        let _ = writeln!(out, "- `{}`: {} trials, seeds {}", f.display(), these.len(), seed_ranges(&seeds));
+        if let Some(command) = batch_command(&refs, f) {
+            let _ = writeln!(
+                out,
+                "\n  ```sh\n  {}\n  ```",
+                command.replacen("garmentflow", "target/release/garmentflow", 1)
+            );
+        }
     }
     out.push('\n');
     if let Some(r) = records.first() {
@@ -592,5 +605,94 @@ mod compare_tests {
         );
         assert!(text.contains("| Our Method | 50 % (2/4) [15–85] | 50 % (2/4) [15–85] | 2/4 |"), "{text}");
         assert!(text.contains("16 s before, 4 s after (4.0× faster)"), "{text}");
+    }
+}
+
+/// `1–20, 23` for a set of seeds.
+fn seed_ranges(seeds: &BTreeSet<u64>) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut run: Option<(u64, u64)> = None;
+    for &s in seeds {
+        run = match run {
+            Some((a, b)) if s == b + 1 => Some((a, s)),
+            Some((a, b)) => {
+                parts.push(if a == b { a.to_string() } else { format!("{a}–{b}") });
+                Some((s, s))
+            }
+            None => Some((s, s)),
+        };
+    }
+    if let Some((a, b)) = run {
+        parts.push(if a == b { a.to_string() } else { format!("{a}–{b}") });
+    }
+    parts.join(", ")
+}
+
+/// The command that runs (or, with `--resume`, completes) every trial of `records` into `file`:
+/// a record's own command with its one configuration, seed and method widened to all of them.
+pub fn batch_command(records: &[&TrialRecord], file: &Path) -> Option<String> {
+    let first = records.first()?;
+    let mut words: Vec<String> = first.command.split(' ').map(String::from).collect();
+    let all = |f: &dyn Fn(&TrialRecord) -> String| -> String {
+        let mut seen: Vec<String> = Vec::new();
+        for r in records {
+            let v = f(r);
+            if !seen.contains(&v) {
+                seen.push(v);
+            }
+        }
+        seen.join(",")
+    };
+    let (low, high) = records.iter().fold((u64::MAX, 0), |(lo, hi), r| (lo.min(r.seed), hi.max(r.seed)));
+    let set = |words: &mut Vec<String>, flag: &str, value: String| {
+        if let Some(i) = words.iter().position(|w| w == flag) {
+            if i + 1 < words.len() {
+                words[i + 1] = value;
+            }
+        }
+    };
+    match first.benchmark {
+        Benchmark::Grasping => {
+            let configs: Vec<&str> =
+                CONFIGURATIONS.iter().copied().filter(|c| records.iter().any(|r| r.configuration == *c)).collect();
+            set(&mut words, "--scenarios", configs.join(","));
+            set(&mut words, "--strategies", methods_of(records).join(","));
+            set(&mut words, "--scenes", (high - low + 1).to_string());
+        }
+        Benchmark::Hanging => {
+            set(&mut words, "--garments", all(&|r| r.garment.clone()));
+            set(&mut words, "--configs", all(&|r| r.configuration.clone()));
+            set(&mut words, "--trials", (high - low + 1).to_string());
+        }
+    }
+    set(&mut words, "--first-seed", low.to_string());
+    set(&mut words, "--jobs", "2".into());
+    set(&mut words, "--results", file.display().to_string());
+    words.push("--resume".into());
+    Some(words.join(" "))
+}
+
+#[cfg(test)]
+mod batch_tests {
+    use super::*;
+
+    #[test]
+    fn a_batch_command_widens_one_trial_s_command_to_the_file() {
+        let mut records = Vec::new();
+        for (m, c, s) in [("ours", "fd", 1), ("centroid", "cr2", 3), ("ours", "cr2", 2)] {
+            let mut r = crate::record::sample(m, c, s, true);
+            r.command = format!(
+                "garmentflow eval grasping --layout config/sim.yaml --scenarios {c} --first-seed {s} --scenes 1 \
+                 --strategies {m} --jobs 1 --results -"
+            );
+            records.push(r);
+        }
+        let refs: Vec<&TrialRecord> = records.iter().collect();
+        assert_eq!(
+            batch_command(&refs, Path::new("results/t2.jsonl")).unwrap(),
+            "garmentflow eval grasping --layout config/sim.yaml --scenarios fd,cr2 --first-seed 1 --scenes 3 \
+             --strategies centroid,ours --jobs 2 --results results/t2.jsonl --resume"
+        );
+        assert_eq!(seed_ranges(&[1, 2, 3, 5, 7, 8].into_iter().collect()), "1–3, 5, 7–8");
     }
 }
