@@ -142,7 +142,8 @@ fn grasping_section(out: &mut String, profile: &str, records: &[&TrialRecord]) {
                 }
             }
             let p = mcnemar_exact(ours_only, theirs_only);
-            let _ = writeln!(out, "| {} | {shared} | {ours_only} | {theirs_only} | {p:.3} |", display_name(m));
+            let p = if p < 0.001 { "< 0.001".to_string() } else { format!("{p:.3}") };
+            let _ = writeln!(out, "| {} | {shared} | {ours_only} | {theirs_only} | {p} |", display_name(m));
         }
         out.push('\n');
     }
