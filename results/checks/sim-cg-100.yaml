@@ -10,12 +10,7 @@ start_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]  # where the simulated arm i
 table:
   centre: [0.55, 0.0]        # the rectangle the camera sees
   size: [0.9, 1.3]
-peg:                         # a post with a horizontal rod along +x (the garment is hung on the rod)
-  post: [-0.30, 0.32]
-  height: 0.40
-  rod_length: 0.50           # ends at x 0.20, clear of the garments the cr scenes drop (x ~0.55)
-  radius: 0.035              # half the rod's width: a 4 cm rod let draped shirts slide off
-  friction: 1.5
+peg: ../../config/peg.yaml
 gripper:
   finger_length: 0.05
   pad: [0.008, 0.022, 0.03]  # along the closing axis, across it, along the approach

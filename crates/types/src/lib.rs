@@ -9,6 +9,7 @@ pub mod config_file;
 pub mod error;
 pub mod geometry;
 pub mod image;
+pub mod peg;
 pub mod png_io;
 pub mod rng;
 
@@ -16,3 +17,4 @@ pub use camera::CameraModel;
 pub use error::InputError;
 pub use geometry::{Pca, Point3, Pose};
 pub use image::{DepthImage, Mask, Pixel, Run, TaggedPoint};
+pub use peg::Peg;
