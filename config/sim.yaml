@@ -5,17 +5,15 @@ timestep: 0.008              # physics step, s (cloth is stable up to ~0.01 with
 solver: cg                   # MuJoCo's solver: cg (about 3x less work than newton on cloth here) or newton
 solver_iterations: 100       # most per step (stops earlier once converged): at 30 CG shifts outcomes (results/checks)
 fps: 15                      # camera frames per simulated second
+peg_camera:                  # a second D435i behind the peg: what the hang check looks through
+  camera: peg_camera.yaml
+  fps: 5                     # frames per simulated second (the check needs no more)
 safety: safety.yaml          # the arm model, the table's height and the tool length (stated there once)
 start_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]  # where the simulated arm is at the start (at home)
 table:
   centre: [0.55, 0.0]        # the rectangle the camera sees
   size: [0.9, 1.3]
-peg:                         # a post with a horizontal rod along +x (the garment is hung on the rod)
-  post: [-0.30, 0.32]
-  height: 0.40
-  rod_length: 0.50           # ends at x 0.20, clear of the garments the cr scenes drop (x ~0.55)
-  radius: 0.035              # half the rod's width: a 4 cm rod let draped shirts slide off
-  friction: 1.5
+peg: peg.yaml                # the post and the rod garments are hung on (stated once, there)
 gripper:
   finger_length: 0.05
   pad: [0.008, 0.022, 0.03]  # along the closing axis, across it, along the approach

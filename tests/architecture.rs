@@ -16,6 +16,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("garmentflow-skeletoniser", 1),
     ("garmentflow-surface-variation", 1),
     ("garmentflow-pose", 1),
+    ("garmentflow-hang-check", 1),
     ("garmentflow-motion", 1),
     ("garmentflow-behaviors", 1),
     ("garmentflow-viz", 1),
@@ -50,6 +51,7 @@ const OPERATORS: &[&str] = &[
     "garmentflow-skeletoniser",
     "garmentflow-surface-variation",
     "garmentflow-pose",
+    "garmentflow-hang-check",
 ];
 
 /// Each workspace crate with its normal (not dev or build) dependencies.

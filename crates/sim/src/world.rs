@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use garmentflow_motion::Envelope;
 use garmentflow_types::config_file::read_yaml;
 use garmentflow_types::{CameraModel, InputError};
+pub use garmentflow_types::Peg;
 use serde::Deserialize;
 
 use crate::garment::{GarmentMesh, GarmentSpec};
@@ -29,23 +30,6 @@ pub struct Table {
     pub centre: [f64; 2],
     /// Size of the rectangle, `[x, y]`.
     pub size: [f64; 2],
-}
-
-/// The peg garments are hung on: a vertical post and a horizontal rod along +X from its top,
-/// both square bars.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Peg {
-    /// The post's foot on the table, `[x, y]`.
-    pub post: [f64; 2],
-    /// Height of the rod's axis above the table.
-    pub height: f64,
-    /// Rod length along +X from the post.
-    pub rod_length: f64,
-    /// Half the bars' thickness.
-    pub radius: f64,
-    /// Rod friction (high: the garment must stay on it).
-    pub friction: f64,
 }
 
 /// The parallel gripper on the flange.
@@ -119,7 +103,7 @@ pub struct CellLayout {
 
     /// The table.
     pub table: Table,
-    /// The peg.
+    /// The peg (`peg:`, `config/peg.yaml`: the hang check reads the same file).
     pub peg: Peg,
     /// The gripper.
     pub gripper: Gripper,
@@ -127,6 +111,9 @@ pub struct CellLayout {
     pub noise: DepthNoise,
     /// Camera frames per simulated second.
     pub fps: f64,
+    /// The peg camera (`peg_camera:`), a second depth camera looking at the peg for the hang
+    /// check, with its file and frames per simulated second; None: the cell has none.
+    pub peg_camera: Option<PegCamera>,
     /// The cell's safety envelope (`safety:`): the arm model, the table's height and the tool
     /// length come from it, and the sim node checks every motion against it.
     pub envelope: Envelope,
@@ -136,6 +123,24 @@ pub struct CellLayout {
     /// How far the region band is drawn proud of the cloth, metres (0: flush, the flex as it
     /// is); see [`crate::render::drawn_vertices`].
     pub region_relief: f64,
+}
+
+/// A second depth camera, looking at the peg.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PegCamera {
+    /// Its model (intrinsics, pose).
+    pub camera: CameraModel,
+    /// The file it was read from.
+    pub file: PathBuf,
+    /// Frames per simulated second.
+    pub fps: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPegCamera {
+    camera: PathBuf,
+    fps: f64,
 }
 
 #[derive(Deserialize)]
@@ -148,9 +153,11 @@ struct RawLayout {
     solver_iterations: u32,
 
     fps: f64,
+    #[serde(default)]
+    peg_camera: Option<RawPegCamera>,
     start_joints: [f64; 6],
     table: Table,
-    peg: Peg,
+    peg: PathBuf,
     gripper: Gripper,
     noise: DepthNoise,
     #[serde(default)]
@@ -166,14 +173,22 @@ impl CellLayout {
         let camera_path = dir.join(&raw.camera);
         let camera = CameraModel::from_yaml_file(&camera_path)?;
         let envelope = Envelope::from_yaml_file(&dir.join(&raw.safety))?;
+        let peg = Peg::from_yaml_file(&dir.join(&raw.peg))?;
+        let peg_camera = match &raw.peg_camera {
+            Some(p) => {
+                if !(p.fps.is_finite() && p.fps > 0.0 && p.fps <= raw.fps) {
+                    return Err(err("fps", format!("peg_camera fps must be positive and at most fps, not {}", p.fps)));
+                }
+                let file = dir.join(&p.camera);
+                Some(PegCamera { camera: CameraModel::from_yaml_file(&file)?, file, fps: p.fps })
+            }
+            None => None,
+        };
         raw.table.z = envelope.table_z;
         raw.gripper.tool_length = envelope.tool_length;
         let positive = [
             ("timestep", raw.timestep),
             ("fps", raw.fps),
-            ("height", raw.peg.height),
-            ("rod_length", raw.peg.rod_length),
-            ("radius", raw.peg.radius),
             ("finger_length", raw.gripper.finger_length),
             ("max_width", raw.gripper.max_width),
             ("speed", raw.gripper.speed),
@@ -203,7 +218,7 @@ impl CellLayout {
         if !(raw.region_relief.is_finite() && (0.0..=0.05).contains(&raw.region_relief)) {
             return Err(err("region_relief", format!("region_relief must be 0 to 0.05 m, not {}", raw.region_relief)));
         }
-        if raw.noise.subpixel < 0.0 || raw.peg.friction < 0.0 || raw.gripper.friction < 0.0 {
+        if raw.noise.subpixel < 0.0 || raw.gripper.friction < 0.0 {
             return Err(err("friction", "friction and noise must not be negative".into()));
         }
         Ok(Self {
@@ -215,10 +230,11 @@ impl CellLayout {
             solver_iterations: raw.solver_iterations,
 
             table: raw.table,
-            peg: raw.peg,
+            peg,
             gripper: raw.gripper,
             noise: raw.noise,
             fps: raw.fps,
+            peg_camera,
             envelope,
             start_joints: raw.start_joints,
             region_relief: raw.region_relief,
@@ -234,9 +250,7 @@ impl CellLayout {
 
     /// The rod's axis: from the post top along +X.
     pub fn rod(&self) -> ([f64; 3], [f64; 3]) {
-        let z = self.table.z + self.peg.height;
-        let [x, y] = self.peg.post;
-        ([x, y, z], [x + self.peg.rod_length, y, z])
+        self.peg.rod(self.table.z)
     }
 }
 

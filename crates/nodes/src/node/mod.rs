@@ -19,6 +19,7 @@ nodes! {
     surface_variation::SurfaceVariationNode,
     pose::PoseNode,
     predicted_point::PredictedPointNode,
+    hang_check::HangCheckNode,
     executive::ExecutiveNode,
     robot::RobotNode,
     gripper::GripperNode,

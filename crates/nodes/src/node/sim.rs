@@ -71,6 +71,11 @@ impl Node for SimNode {
     const OUTPUTS: &'static [Port] = &[
         Port { name: "image", payload: "UInt8 W×H×3", about: "RGB, `encoding: rgb8`, the camera's metadata" },
         Port { name: "depth", payload: "UInt16 W×H", about: "raw depth, `encoding: mono16`" },
+        Port {
+            name: "peg_depth",
+            payload: "UInt16 W×H",
+            about: "the peg camera's raw depth (`peg_camera` in the layout; none without), `mono16`",
+        },
         Port { name: "robot_state", payload: "Float64 [q1 … q6]", about: "as the robot node's `state`" },
         Port { name: "gripper_state", payload: "Float64 [width]", about: "as the gripper node's `state`" },
         Port {
@@ -103,6 +108,7 @@ impl Node for SimNode {
         let layout = CellLayout::from_yaml_file(&layout_file)?;
         Scenario::named(&args.scenario, args.seed, args.garment.as_deref())?;
         let mut read = vec![layout_file.clone(), layout.camera_file.clone()];
+        read.extend(layout.peg_camera.as_ref().map(|p| p.file.clone()));
         layout.envelope.check_joints(&layout.envelope.arm, &layout.start_joints).map_err(|refusal| {
             eyre::eyre!("{}: start_joints are outside the safety envelope: {refusal}", layout_file.display())
         })?;
@@ -158,6 +164,10 @@ pub struct SimStage {
     next_frame: f64,
     frames: u64,
     noise: Rng,
+    /// When the peg camera's next frame is due, how many it has sent, its own noise.
+    next_peg_frame: f64,
+    peg_frames: u64,
+    peg_noise: Rng,
     /// The arm's command path, shared with the robot node.
     gate: ArmGate,
     gripper_error: Option<String>,
@@ -210,12 +220,15 @@ impl SimStage {
         );
         Ok(Self {
             next_frame: cell.time(),
-            cell,
             envelope: layout.envelope.clone(),
             period: s.period,
             lift_height: s.lift_height,
             frames: 0,
             noise: Rng::new(s.seed ^ 0xD435),
+            next_peg_frame: cell.time(),
+            peg_frames: 0,
+            peg_noise: Rng::new(s.seed ^ 0x9E6C),
+            cell,
             gate: ArmGate::default(),
             gripper_error: None,
             logged: String::new(),
@@ -234,6 +247,22 @@ impl SimStage {
             GripperState { width: g.width, busy: g.busy, command_id: g.command_id, fault: self.gripper_error.clone() };
         let (m, p) = gripper_state_message(&state);
         out.send("gripper_state", m, p);
+    }
+
+    /// The peg camera's depth frame (`peg_depth`), written in place as the table camera's is.
+    fn send_peg_frame(&mut self, out: &mut Outbox) {
+        let layout = &self.cell.layout;
+        let Some(peg) = &layout.peg_camera else { return };
+        let (metric, _) = rasterise(&peg.camera, &scene_triangles(&self.cell));
+        let stamp = (self.cell.time() * 1e9) as i64;
+        let meta = depth_metadata(&peg.camera, &format!("peg{:06}", self.peg_frames), stamp);
+        let noise = &mut self.peg_noise;
+        let sent = out.send_frame::<u16, Infallible>("peg_depth", meta, metric.len(), |raw| {
+            sensor_depth_into(&peg.camera, &layout.noise, &metric, noise, raw);
+            Ok(())
+        });
+        let Ok(()) = sent;
+        self.peg_frames += 1;
     }
 
     fn send_frame(&mut self, out: &mut Outbox) {
@@ -313,6 +342,12 @@ impl Stage for SimStage {
                     if self.cell.time() >= self.next_frame {
                         self.send_frame(out);
                         self.next_frame += 1.0 / self.cell.layout.fps;
+                    }
+                    if let Some(fps) = self.cell.layout.peg_camera.as_ref().map(|p| p.fps) {
+                        if self.cell.time() >= self.next_peg_frame {
+                            self.send_peg_frame(out);
+                            self.next_peg_frame += 1.0 / fps;
+                        }
                     }
                 }
                 self.send_states(out);
