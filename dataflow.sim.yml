@@ -20,6 +20,7 @@ nodes:
     outputs:
       - image
       - depth
+      - peg_depth
       - robot_state
       - gripper_state
       - outcome
@@ -88,6 +89,22 @@ nodes:
     outputs:
       - grasp_pose
 
+  # After the release the tree asks whether the garment is on the peg (IsHanging): this node
+  # looks for cloth around the rod in every frame of the peg camera (config/peg_camera.yaml, a
+  # second D435i behind the peg; config/hang_check.yaml names the peg).
+  - id: hang-check
+    path: target/release/garmentflow
+    args: node hang-check
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
+    env:
+      GARMENTFLOW_CAMERA: config/peg_camera.yaml
+      GARMENTFLOW_HANG_CHECK: config/hang_check.yaml
+    inputs:
+      depth: {source: sim/peg_depth, queue_size: 1}
+    outputs:
+      - hang
+
   - id: executive
     path: target/release/garmentflow
     args: node executive
@@ -98,6 +115,7 @@ nodes:
       grasp_pose: {source: pose/grasp_pose, queue_size: 1}
       robot_state: {source: sim/robot_state, queue_size: 1}
       gripper_state: {source: sim/gripper_state, queue_size: 1}
+      hang: {source: hang-check/hang, queue_size: 1}
     outputs:
       - robot_command
       - gripper_command

@@ -22,6 +22,19 @@ nodes:
       IMAGE_HEIGHT: 480
       ENCODING: rgb8
 
+  # The peg camera: a second D435i behind the peg, for the hang check (operators/hang-check).
+  - id: peg-camera
+    build: pip install dora-pyrealsense
+    path: dora-pyrealsense
+    inputs:
+      tick: dora/timer/millis/200
+    outputs:
+      - depth
+    env:
+      DEVICE_SERIAL: "000000000000"   # the peg camera's serial number (rs-enumerate-devices)
+      IMAGE_WIDTH: 424
+      IMAGE_HEIGHT: 240
+
   - id: segmenter
     build: cargo build --release -p garmentflow
     path: target/release/garmentflow
@@ -84,6 +97,22 @@ nodes:
     outputs:
       - grasp_pose
 
+  # After the release the tree asks whether the garment is on the peg (IsHanging): this node
+  # looks for cloth around the rod in every frame of the peg camera (config/peg_camera.yaml, a
+  # second D435i behind the peg; config/hang_check.yaml names the peg).
+  - id: hang-check
+    path: target/release/garmentflow
+    args: node hang-check
+    restart_policy: on-failure   # a crashed stage is restarted; the cell keeps going
+    max_restarts: 5
+    env:
+      GARMENTFLOW_CAMERA: config/peg_camera.yaml
+      GARMENTFLOW_HANG_CHECK: config/hang_check.yaml
+    inputs:
+      depth: {source: peg-camera/depth, queue_size: 1}
+    outputs:
+      - hang
+
   - id: executive
     path: target/release/garmentflow
     args: node executive
@@ -94,6 +123,7 @@ nodes:
       grasp_pose: {source: pose/grasp_pose, queue_size: 1}
       robot_state: {source: robot/state, queue_size: 1}
       gripper_state: {source: gripper/state, queue_size: 1}
+      hang: {source: hang-check/hang, queue_size: 1}
     outputs:
       - robot_command
       - gripper_command

@@ -7,6 +7,7 @@ tree: ../behaviors/trees/hang_garment.xml
 safety: safety.yaml           # the envelope every motion is checked against
 tick_hz: 20                   # tree ticks per second
 attempts: 3                   # perceive ... lift-check tries before giving up
+task_attempts: 2              # whole tasks: after a fall off the peg or out of the fingers, start again
 home_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]   # tool down, beside the table, out of the camera's view
 # The peg (config/sim.yaml: a 7 cm rod along x at y 0.32, 0.40 m up, x -0.30 … 0.20): the
 # garment is carried to the waypoint in front of the rod and held still, across the rod
@@ -26,6 +27,8 @@ gripper:
   open_width: 0.085           # metres
   force: 40                   # newtons
   held_min_width: 0.002       # fingers closer than this hold nothing
+  carry_min_width: 0.0005     # during the carry: fingers (almost) shut have let the garment go (held
+                              # cloth settles in the pads below held_min_width, 1.8 mm seen)
 lift_check:
   slip_radius: 0.10           # a region seen this close to the grasp point after the lift has slipped
 perception:
@@ -37,3 +40,7 @@ motion:
   joint_tolerance: 0.01       # rad: a motion has arrived
   line_step: 0.005            # metres between checked samples of a straight line
   max_joint_jump: 0.2         # rad between samples: more is a discontinuity (branch flip)
+hang_check:                   # after the release, with the arm home: is the garment on the peg?
+  settle_ms: 1500             # wait this long first (a garment sliding off takes about a second)
+  held_ms: 1000               # seen hanging this long without a break (the hang-check node counts)
+  max_age_ms: 500             # a reading older than this is no reading (a stalled camera or node)

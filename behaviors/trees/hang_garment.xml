@@ -6,20 +6,39 @@
     <Sequence>
       <MoveToJoints name="StartAtHome" joints="{home}" speed="{joint_speed}"/>
       <OpenGripper name="OpenToStart"/>
-      <Fallback name="GraspOrGiveUp">
-        <RetryUntilSuccessful name="Attempts" num_attempts="{attempts}">
-          <Fallback name="AttemptOrRecover">
-            <SubTree ID="GraspAndLift" _autoremap="true"/>
-            <!-- A failed attempt leaves the gripper open and the arm at home, then fails so
-                 that the retry starts over with a fresh look. -->
-            <ForceFailure name="FailAfterRecovering">
-              <SubTree ID="Recover" _autoremap="true"/>
+      <SetBlackboard name="NothingGraspedYet" value="no garment grasped and lifted within the attempts" output_key="{not_grasped}"/>
+      <!-- A whole task: grasp, carry, hang, check. A garment that falls off the peg or out of
+           the fingers is looked for again on the table (where it usually lands); one that was
+           never grasped ends the task. -->
+      <RetryUntilSuccessful name="TaskAttempts" num_attempts="{task_attempts}">
+        <Sequence name="Task">
+          <Fallback name="GraspOrGiveUp">
+            <RetryUntilSuccessful name="Attempts" num_attempts="{attempts}">
+              <Fallback name="AttemptOrRecover">
+                <SubTree ID="GraspAndLift" _autoremap="true"/>
+                <!-- A failed attempt leaves the gripper open and the arm at home, then fails so
+                     that the retry starts over with a fresh look. -->
+                <ForceFailure name="FailAfterRecovering">
+                  <SubTree ID="Recover" _autoremap="true"/>
+                </ForceFailure>
+              </Fallback>
+            </RetryUntilSuccessful>
+            <GiveUp reason="{not_grasped}" end_task="true"/>
+          </Fallback>
+          <Fallback name="HangOrLookAgain">
+            <Sequence name="HangAndCheck">
+              <SubTree ID="Hang" _autoremap="true"/>
+              <SubTree ID="CheckHanging" _autoremap="true"/>
+            </Sequence>
+            <ForceFailure name="LookAgain">
+              <Sequence>
+                <SetBlackboard name="AfterAFall" value="not found after falling" output_key="{not_grasped}"/>
+                <SubTree ID="Recover" _autoremap="true"/>
+              </Sequence>
             </ForceFailure>
           </Fallback>
-        </RetryUntilSuccessful>
-        <GiveUp reason="no garment grasped and lifted within the attempts"/>
-      </Fallback>
-      <SubTree ID="Hang" _autoremap="true"/>
+        </Sequence>
+      </RetryUntilSuccessful>
     </Sequence>
   </BehaviorTree>
 
@@ -60,14 +79,20 @@
   <BehaviorTree ID="Hang">
     <Sequence>
       <Translate name="OverHookPose" pose="{hook}" z="{hook_clearance}" out="{over_hook}"/>
-      <!-- The carry line runs near the top of the arm's reach: arrive in the configuration
-           from which the line over the rod can be driven. -->
-      <MoveJointBeforeLine name="ToWaypoint" target="{waypoint}" line_to="{over_hook}" speed="{joint_speed}"/>
-      <!-- The garment swings after the carry: let it hang still in front of the peg, so that
-           the rod catches it squarely when it is carried across. -->
-      <Sleep name="LetItSettle" msec="1000"/>
-      <MoveLinear name="OverHook" target="{over_hook}" speed="{carry_speed}"/>
-      <MoveLinear name="OntoHook" target="{hook}" speed="{carry_speed}"/>
+      <!-- Carried only while held: fingers that shut (the garment slipped out) stop the carry at once. -->
+      <ReactiveSequence name="CarryWhileHolding">
+        <IsHolding name="StillHolding" min_width="{carry_min_width}"/>
+        <Sequence name="Carry">
+          <!-- The carry line runs near the top of the arm's reach: arrive in the configuration
+               from which the line over the rod can be driven. -->
+          <MoveJointBeforeLine name="ToWaypoint" target="{waypoint}" line_to="{over_hook}" speed="{joint_speed}"/>
+          <!-- The garment swings after the carry: let it hang still in front of the peg, so
+               that the rod catches it squarely when it is carried across. -->
+          <Sleep name="LetItSettle" msec="1000"/>
+          <MoveLinear name="OverHook" target="{over_hook}" speed="{carry_speed}"/>
+          <MoveLinear name="OntoHook" target="{hook}" speed="{carry_speed}"/>
+        </Sequence>
+      </ReactiveSequence>
       <OpenGripper name="Release"/>
       <!-- Let the collar drop off the open fingers before they go back up past it. -->
       <Sleep name="LetGo" msec="1000"/>
@@ -79,6 +104,14 @@
     </Sequence>
   </BehaviorTree>
 
+  <!-- Closed loop: the task has succeeded only if the camera sees the garment on the peg, once
+       it has had time to slide off and the arm is out of the view. -->
+  <BehaviorTree ID="CheckHanging">
+    <Sequence>
+      <Sleep name="LetItHang" msec="{hang_settle_ms}"/>
+      <IsHanging name="HangCheck"/>
+    </Sequence>
+  </BehaviorTree>
 
   <!-- The node palette for Groot2: `garmentflow tree model` writes it; a test keeps it current. -->
   <TreeNodesModel>
@@ -96,12 +129,17 @@
     </Action>
     <Action ID="GiveUp">
       <input_port name="reason" type="std::string">said in the status</input_port>
+      <input_port name="end_task" type="bool" default="false">also end the whole task, whatever retries enclose this</input_port>
     </Action>
     <Action ID="InsertionPose">
       <input_port name="pose" type="Pose">the perceived grasp pose</input_port>
       <input_port name="depth" type="double" default="{insert_depth}">metres on along the pose's Z</input_port>
       <output_port name="out" type="Pose">where the insertion ends: never under the table top</output_port>
     </Action>
+    <Condition ID="IsHanging">
+      <input_port name="held_ms" type="unsigned int" default="{hang_held_ms}">the check must have said hanging this long without a break</input_port>
+      <input_port name="max_age_ms" type="unsigned int" default="{hang_max_age_ms}">an older reading is none</input_port>
+    </Condition>
     <Condition ID="IsHolding">
       <input_port name="min_width" type="double" default="{held_min_width}">narrower than this holds nothing, m</input_port>
     </Condition>

@@ -53,8 +53,10 @@ pub fn failure_class(run: &CellRun) -> Option<FailureClass> {
         return None;
     }
     let said = |words: &[&str]| words.iter().any(|w| run.last_failure.contains(w));
+    let fell = run.failures.iter().any(|f| f.contains("fell off the peg") || f.contains("not found after falling"));
     Some(match (run.grasped, run.phase.as_str()) {
         (true, "succeeded") => FailureClass::FellOffPeg,
+        (true, _) if fell => FailureClass::FellOffPeg,
         (true, _) if run.ended_at.is_none() => FailureClass::TimedOut,
         (true, _) => FailureClass::Dropped,
         (false, _) if said(&["refused", "unreachable", "no joint solution"]) => FailureClass::Unreachable,
@@ -125,6 +127,7 @@ impl HangingEval {
                     seconds: self.seconds,
                     settle: self.settle,
                     transcript: None,
+                    last_frames: None,
                 };
                 let run =
                     run_cell(&plan).map_err(|e| BenchError::Trial(format!("{garment} {config} seed {seed}: {e:#}")))?;
@@ -172,6 +175,8 @@ mod tests {
         assert_eq!(failure_class(&run(true, true, "succeeded", &[], true)), None);
         assert_eq!(failure_class(&run(true, false, "succeeded", &[], true)), Some(FailureClass::FellOffPeg));
         assert_eq!(failure_class(&run(true, false, "failed", &[], true)), Some(FailureClass::Dropped));
+        let fell = ["HangCheck: fell off the peg (12 cloth points around the rod)", "GiveUp: not found after falling"];
+        assert_eq!(failure_class(&run(true, false, "failed", &fell, true)), Some(FailureClass::FellOffPeg));
         assert_eq!(failure_class(&run(true, false, "running", &[], false)), Some(FailureClass::TimedOut));
         let refused = ["PreGrasp: command 3 refused: no joint solution reaches the pose"];
         assert_eq!(failure_class(&run(false, false, "failed", &refused, true)), Some(FailureClass::Unreachable));

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::record::{Benchmark, FailureClass, TrialRecord};
+use crate::record::{Benchmark, FailureClass, Outcome, TrialRecord};
 use crate::stats::{mcnemar_exact, wilson};
 use crate::BenchError;
 
@@ -192,6 +192,43 @@ fn hanging_section(out: &mut String, profile: &str, records: &[&TrialRecord]) {
         .map(|c| (c.to_string(), records.iter().copied().filter(|r| r.configuration == *c).collect()))
         .collect();
     failure_table(out, &rows);
+    verdict_agreement(out, records);
+}
+
+/// The tree's verdict against the physics': does the executive say `succeeded` exactly when the
+/// garment rests on the peg? Every disagreement is listed with the command that reruns it.
+fn verdict_agreement(out: &mut String, records: &[&TrialRecord]) {
+    let verdicts: Vec<(&TrialRecord, bool)> = records
+        .iter()
+        .filter_map(|r| {
+            let phase = r.run.as_ref()?.get("phase")?.as_str()?;
+            Some((*r, (phase == "succeeded") == (r.outcome == Outcome::Success)))
+        })
+        .collect();
+    if verdicts.is_empty() {
+        return;
+    }
+    let agree = verdicts.iter().filter(|(_, a)| *a).count();
+    let (lo, hi) = wilson(agree as u64, verdicts.len() as u64);
+    let _ = writeln!(
+        out,
+        "The tree's verdict (`succeeded` or not) equals the physics' (on the peg or not) in {agree}/{} runs ({:.0} % [{:.0}–{:.0}]).\n",
+        verdicts.len(),
+        100.0 * agree as f64 / verdicts.len() as f64,
+        100.0 * lo,
+        100.0 * hi
+    );
+    let disagreements: Vec<&TrialRecord> = verdicts.iter().filter(|(_, a)| !a).map(|(r, _)| *r).collect();
+    if !disagreements.is_empty() {
+        let _ = writeln!(out, "| garment | config. | seed | physics | tree | rerun |\n|---|---|---|---|---|---|");
+        for r in disagreements {
+            let phase = r.run.as_ref().and_then(|v| v.get("phase")).and_then(|p| p.as_str()).unwrap_or("?");
+            let physics = if r.outcome == Outcome::Success { "on the peg" } else { "not on the peg" };
+            let _ =
+                writeln!(out, "| {} | {} | {} | {physics} | {phase} | `{}` |", r.garment, r.configuration, r.seed, r.command);
+        }
+        out.push('\n');
+    }
 }
 
 /// The tables of every record, by benchmark and profile, as markdown.

@@ -70,6 +70,18 @@ pub enum Perception {
     },
 }
 
+/// What the hang check last said: whether the camera sees cloth hanging from the peg.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HangState {
+    /// This frame shows cloth hanging from the rod.
+    pub hanging: bool,
+    /// Cloth points the frame shows around the rod.
+    pub cloth_points: u64,
+    /// How long the check has said "hanging" without a break, up to this frame (zero when it
+    /// does not).
+    pub held: std::time::Duration,
+}
+
 /// How a motion command is executed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MoveKind {
@@ -124,6 +136,10 @@ pub struct Cell {
     gripper: Option<GripperState>,
     perception: Option<Perception>,
     perception_count: u64,
+    /// The latest hang check and the tick time it arrived at.
+    hang: Option<(HangState, std::time::Duration)>,
+    /// Set when a leaf has ended the whole task (see [`Cell::end_task`]).
+    ended: Option<String>,
     outbox: Vec<Command>,
     sent: u64,
 }
@@ -131,7 +147,17 @@ pub struct Cell {
 impl Cell {
     /// A cell with no inputs yet.
     pub fn new(config: ExecutiveConfig) -> Self {
-        Self { config, robot: None, gripper: None, perception: None, perception_count: 0, outbox: Vec::new(), sent: 0 }
+        Self {
+            config,
+            robot: None,
+            gripper: None,
+            perception: None,
+            perception_count: 0,
+            hang: None,
+            ended: None,
+            outbox: Vec::new(),
+            sent: 0,
+        }
     }
 
     /// The arm model.
@@ -153,6 +179,28 @@ impl Cell {
     pub fn add_perception(&mut self, p: Perception) {
         self.perception = Some(p);
         self.perception_count += 1;
+    }
+
+    /// Takes in a hang check that arrived at tick time `at`.
+    pub fn set_hang(&mut self, state: HangState, at: std::time::Duration) {
+        self.hang = Some((state, at));
+    }
+
+    /// The latest hang check and when it arrived.
+    pub fn hang(&self) -> Option<(HangState, std::time::Duration)> {
+        self.hang
+    }
+
+    /// Ends the whole task with `reason`, whatever retries enclose the leaf that calls it: the
+    /// executive halts the tree after this tick and reports `failed`, and no command is queued
+    /// from now on.
+    pub fn end_task(&mut self, reason: impl Into<String>) {
+        self.ended.get_or_insert(reason.into());
+    }
+
+    /// Why the task was ended, if a leaf ended it.
+    pub fn ended(&self) -> Option<&str> {
+        self.ended.as_deref()
     }
 
     /// The latest robot state.
@@ -183,6 +231,9 @@ impl Cell {
     /// Queues a motion after checking it: it must start at the arm's measured joints and stay
     /// inside the envelope (every waypoint, every segment's speed). Returns its id.
     pub fn send_motion(&mut self, kind: MoveKind, waypoints: Vec<Joints>, duration: f64) -> Result<u64, String> {
+        if let Some(reason) = &self.ended {
+            return Err(format!("the task has ended ({reason})"));
+        }
         let robot = self.robot.as_ref().ok_or("no robot state yet")?;
         if let Some(fault) = &robot.fault {
             return Err(format!("robot fault: {fault}"));
@@ -207,6 +258,9 @@ impl Cell {
 
     /// Queues a gripper command (width within `[0, open_width]`, force positive).
     pub fn send_gripper(&mut self, width: f64, force: f64) -> Result<u64, String> {
+        if let Some(reason) = &self.ended {
+            return Err(format!("the task has ended ({reason})"));
+        }
         if !((0.0..=self.config.open_width).contains(&width) && force.is_finite() && force > 0.0) {
             return Err(format!("gripper width {width} m / force {force} N outside [0, {}] m", self.config.open_width));
         }

@@ -23,6 +23,15 @@ pub struct ExecutiveConfig {
     pub tick_hz: f64,
     /// Attempts at perceive … lift-check before giving up.
     pub attempts: i64,
+    /// Whole-task attempts: after a garment falls off the peg or out of the fingers, the task
+    /// starts again from perceiving the table, at most this many times in all.
+    pub task_attempts: i64,
+    /// Wait after the arm is home before the hang check, milliseconds.
+    pub hang_settle_ms: u64,
+    /// The hang check must have seen the garment hanging this long without a break, milliseconds.
+    pub hang_held_ms: u64,
+    /// A hang-check reading older than this is none, milliseconds.
+    pub hang_max_age_ms: u64,
     /// Joint configuration to start from, retreat to between attempts, and end at.
     pub home: Joints,
     /// Pose passed on the way to the hook (fingertips, base frame).
@@ -51,6 +60,8 @@ pub struct ExecutiveConfig {
     pub grip_force: f64,
     /// A closed gripper narrower than this holds nothing, metres.
     pub held_min_width: f64,
+    /// During the carry, fingers closer than this have let the garment go, metres.
+    pub carry_min_width: f64,
     /// After the lift, a region found within this distance of the grasp point means it slipped.
     pub slip_radius: f64,
     /// Consecutive frames without a region before perception gives up.
@@ -74,6 +85,7 @@ struct Raw {
     safety: PathBuf,
     tick_hz: f64,
     attempts: i64,
+    task_attempts: i64,
     home_joints: [f64; 6],
     waypoint: [f64; 6],
     hook: [f64; 6],
@@ -87,6 +99,15 @@ struct Raw {
     timeouts: RawTimeouts,
     motion: RawMotion,
     perception: RawPerception,
+    hang_check: RawHangCheck,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHangCheck {
+    settle_ms: u64,
+    held_ms: u64,
+    max_age_ms: u64,
 }
 
 #[derive(Deserialize)]
@@ -103,6 +124,7 @@ struct RawGripper {
     open_width: f64,
     force: f64,
     held_min_width: f64,
+    carry_min_width: f64,
 }
 
 #[derive(Deserialize)]
@@ -159,6 +181,7 @@ impl ExecutiveConfig {
             ("pre_grasp_offset", raw.pre_grasp_offset),
             ("insert_depth", raw.insert_depth),
             ("held_min_width", raw.gripper.held_min_width),
+            ("carry_min_width", raw.gripper.carry_min_width),
             ("hook_clearance", raw.hook_clearance),
         ] {
             if !(v.is_finite() && v >= 0.0) {
@@ -167,6 +190,12 @@ impl ExecutiveConfig {
         }
         if raw.attempts < 1 {
             return Err(err("attempts", format!("attempts must be at least 1, not {}", raw.attempts)));
+        }
+        if raw.task_attempts < 1 {
+            return Err(err("task_attempts", format!("task_attempts must be at least 1, not {}", raw.task_attempts)));
+        }
+        if raw.hang_check.max_age_ms == 0 {
+            return Err(err("max_age_ms", "max_age_ms must be at least 1: every reading would be too old".into()));
         }
         if raw.perception.max_misses < 1 {
             return Err(err("max_misses", "max_misses must be at least 1".into()));
@@ -202,6 +231,10 @@ impl ExecutiveConfig {
             envelope,
             tick_hz: raw.tick_hz,
             attempts: raw.attempts,
+            task_attempts: raw.task_attempts,
+            hang_settle_ms: raw.hang_check.settle_ms,
+            hang_held_ms: raw.hang_check.held_ms,
+            hang_max_age_ms: raw.hang_check.max_age_ms,
             home: raw.home_joints,
             waypoint: pose_from_ur(&raw.waypoint),
             hook: pose_from_ur(&raw.hook),
@@ -215,6 +248,7 @@ impl ExecutiveConfig {
             open_width: raw.gripper.open_width,
             grip_force: raw.gripper.force,
             held_min_width: raw.gripper.held_min_width,
+            carry_min_width: raw.gripper.carry_min_width,
             slip_radius: raw.lift_check.slip_radius,
             max_misses: raw.perception.max_misses,
             perception_timeout_ms: raw.timeouts.perception_ms,

@@ -45,7 +45,8 @@ pub struct ExecutiveStatus {
     pub phase: Phase,
     /// Running leaves ("the active node").
     pub active: Vec<String>,
-    /// The attempt under way (0 outside the retry loop).
+    /// The attempt under way of the innermost running retry (grasp attempts inside a whole-task
+    /// attempt; 0 outside every retry).
     pub attempt: u64,
     /// The last failure any node reported.
     pub last_failure: Option<Failure>,
@@ -68,6 +69,10 @@ impl Executive {
         board.set("waypoint", Target(config.waypoint));
         board.set("hook", Target(config.hook));
         board.set("attempts", config.attempts);
+        board.set("task_attempts", config.task_attempts);
+        board.set("hang_settle_ms", config.hang_settle_ms);
+        board.set("hang_held_ms", config.hang_held_ms);
+        board.set("hang_max_age_ms", config.hang_max_age_ms);
         board.set("max_misses", config.max_misses);
         board.set("perception_timeout_ms", config.perception_timeout_ms);
         board.set("motion_timeout_ms", config.motion_timeout_ms);
@@ -82,6 +87,7 @@ impl Executive {
             ("open_width", config.open_width),
             ("grip_force", config.grip_force),
             ("held_min_width", config.held_min_width),
+            ("carry_min_width", config.carry_min_width),
             ("slip_radius", config.slip_radius),
         ] {
             board.set(key, v);
@@ -111,6 +117,12 @@ impl Executive {
                 Status::Success => Phase::Succeeded,
                 Status::Failure => Phase::Failed,
             };
+            if self.phase == Phase::Running && self.cell.ended().is_some() {
+                // A leaf ended the task inside a retry that went on to its next attempt: stop
+                // what that attempt started (the cell queued no command after the end).
+                self.tree.halt(&mut self.cell, now);
+                self.phase = Phase::Failed;
+            }
         }
         self.phase
     }
@@ -134,7 +146,7 @@ impl Executive {
         ExecutiveStatus {
             phase: self.phase,
             active: snap.running,
-            attempt: snap.attempts.first().map_or(0, |a| a.attempt),
+            attempt: snap.attempts.last().map_or(0, |a| a.attempt),
             last_failure: snap.last_failure,
         }
     }

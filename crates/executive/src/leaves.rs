@@ -148,7 +148,26 @@ pub fn registry() -> Registry<Cell> {
         vec![PortSpec::output::<Target>("pose", "the tool pose from the measured joints")],
         || CurrentPose,
     );
-    r.register("GiveUp", LeafKind::Action, vec![PortSpec::input::<String>("reason", "said in the status")], || GiveUp);
+    r.register(
+        "IsHanging",
+        LeafKind::Condition,
+        vec![
+            PortSpec::input::<u64>("held_ms", "the check must have said hanging this long without a break")
+                .with_default("{hang_held_ms}"),
+            PortSpec::input::<u64>("max_age_ms", "an older reading is none").with_default("{hang_max_age_ms}"),
+        ],
+        || IsHanging,
+    );
+    r.register(
+        "GiveUp",
+        LeafKind::Action,
+        vec![
+            PortSpec::input::<String>("reason", "said in the status"),
+            PortSpec::input::<bool>("end_task", "also end the whole task, whatever retries enclose this")
+                .with_default("false"),
+        ],
+        || GiveUp,
+    );
     r
 }
 
@@ -539,11 +558,39 @@ impl Leaf<Cell> for CurrentPose {
     }
 }
 
-/// Fails with `reason`: the clean end of the no-region branch.
+/// Fails with `reason`: the clean end of a branch. With `end_task`, the task ends there (a
+/// garment never grasped is not retried as a whole task; one that fell is).
 struct GiveUp;
 impl Leaf<Cell> for GiveUp {
     fn tick(&mut self, ctx: &mut Ctx<'_, Cell>) -> Status {
         let reason = input!(ctx, String, "reason");
+        if input!(ctx, bool, "end_task") {
+            ctx.world.end_task(reason.clone());
+        }
         ctx.fail(reason)
+    }
+}
+
+/// The hang check's latest reading: cloth has hung on the peg for `held_ms` without a break,
+/// and the reading is fresh.
+struct IsHanging;
+impl Leaf<Cell> for IsHanging {
+    fn tick(&mut self, ctx: &mut Ctx<'_, Cell>) -> Status {
+        let held = Duration::from_millis(input!(ctx, u64, "held_ms"));
+        let max_age = Duration::from_millis(input!(ctx, u64, "max_age_ms"));
+        let Some((state, at)) = ctx.world.hang() else {
+            return ctx.fail("no hang check has arrived");
+        };
+        let age = ctx.now.saturating_sub(at);
+        if age > max_age {
+            return ctx.fail(format!("the last hang check is {} ms old", age.as_millis()));
+        }
+        if !state.hanging {
+            return ctx.fail(format!("fell off the peg ({} cloth points around the rod)", state.cloth_points));
+        }
+        if state.held < held {
+            return ctx.fail(format!("on the peg for only {} ms", state.held.as_millis()));
+        }
+        Status::Success
     }
 }

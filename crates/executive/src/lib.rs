@@ -8,7 +8,9 @@ pub mod config;
 pub mod executive;
 pub mod leaves;
 
-pub use cell::{Cell, Command, GripperCommand, GripperState, MotionCommand, MoveKind, Perception, RobotState, Target};
+pub use cell::{
+    Cell, Command, GripperCommand, GripperState, HangState, MotionCommand, MoveKind, Perception, RobotState, Target,
+};
 pub use config::ExecutiveConfig;
 pub use executive::{Executive, ExecutiveStatus, Phase};
 pub use leaves::registry;

@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use garmentflow_executive::{
-    Command, Executive, ExecutiveConfig, GripperState, MoveKind, Perception, Phase, RobotState,
+    Command, Executive, ExecutiveConfig, GripperState, HangState, MoveKind, Perception, Phase, RobotState,
 };
 use garmentflow_motion::Joints;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -42,6 +42,18 @@ struct ScriptedCell {
     garment: Option<Garment>,
     /// Grasps that slip out during the lift before one holds.
     slips: u32,
+    /// Hangs after which the garment slides off the peg, half a second after the release.
+    slides_off: u32,
+    /// Where a garment that slid off lands (None: out of sight, off the table).
+    lands_at: Option<Point3<f64>>,
+    /// Carries during which the garment drops out of the fingers, on the way to the waypoint.
+    drops: u32,
+    /// The tick the garment was released on the hook.
+    released_at: Option<u64>,
+    /// The hang check publishes every this many ticks (0: never).
+    hang_every: u64,
+    /// The tick since which the hang check has said "hanging".
+    hanging_since: Option<u64>,
     /// The camera publishes every this many ticks (0: never).
     camera_every: u64,
     /// The arm's pose when the current grasp closed (to tell a lift).
@@ -63,6 +75,12 @@ impl ScriptedCell {
             gripper_busy: 0,
             garment,
             slips,
+            slides_off: 0,
+            lands_at: Some(Point3::new(0.45, 0.2, 0.01)),
+            drops: 0,
+            released_at: None,
+            hang_every: 3,
+            hanging_since: None,
             camera_every: 3,
             grasped_at_z: 0.0,
             commands: Vec::new(),
@@ -94,6 +112,7 @@ impl ScriptedCell {
                             if garment.held {
                                 garment.held = false;
                                 garment.on_hook = at_hook;
+                                self.released_at = Some(self.ticks);
                                 if !at_hook {
                                     garment.region.z = 0.01; // falls back onto the table
                                 }
@@ -123,6 +142,28 @@ impl ScriptedCell {
         self.path.drain(..n);
         self.gripper_busy = self.gripper_busy.saturating_sub(1);
         let tip = self.tool(exec).translation.vector;
+        let moving = !self.path.is_empty();
+        if let Some(g) = self.garment.as_mut().filter(|g| g.held && self.drops > 0) {
+            // Past the lift, on the way up to the waypoint.
+            if moving && tip.z > self.grasped_at_z + 0.45 {
+                self.drops -= 1;
+                g.held = false;
+                g.region = Point3::new(0.45, 0.2, 0.01); // drops onto the table
+                self.width = 0.0;
+            }
+        }
+        let ticks = self.ticks;
+        if let (Some(g), Some(at)) = (self.garment.as_mut(), self.released_at) {
+            if g.on_hook && self.slides_off > 0 && ticks >= at + 10 {
+                self.slides_off -= 1;
+                g.on_hook = false;
+                self.released_at = None;
+                match self.lands_at {
+                    Some(p) => g.region = p,
+                    None => self.garment = None,
+                }
+            }
+        }
         let slips = &mut self.slips;
         if let Some(g) = self.garment.as_mut().filter(|g| g.held) {
             if tip.z > self.grasped_at_z + 0.05 && *slips > 0 {
@@ -148,6 +189,17 @@ impl ScriptedCell {
             command_id: self.gripper_id,
             fault: None,
         });
+        if self.hang_every > 0 && self.ticks.is_multiple_of(self.hang_every) {
+            let hanging = self.garment.as_ref().is_some_and(|g| g.on_hook);
+            let since = if hanging { *self.hanging_since.get_or_insert(self.ticks) } else { self.ticks };
+            if !hanging {
+                self.hanging_since = None;
+            }
+            let held = TICK * (self.ticks - since) as u32;
+            // The tick time the executive will be ticked at next (`run` ticks after each step).
+            let now = TICK * (self.ticks - 1) as u32;
+            exec.cell.set_hang(HangState { hanging, cloth_points: if hanging { 5000 } else { 20 }, held }, now);
+        }
         if self.camera_every > 0 && self.ticks.is_multiple_of(self.camera_every) {
             let frame_id = self.ticks.to_string();
             exec.cell.add_perception(match &self.garment {
@@ -253,6 +305,94 @@ fn the_first_grasp_slips_the_second_holds_and_the_garment_is_hung() {
         .unwrap();
     let tip = exec.cell.model().forward(pre_grasp) * Translation3::new(0.0, 0.0, config.envelope.tool_length);
     assert!((tip.translation.vector - Vector3::new(0.5, 0.05, 0.06)).norm() < 1e-6, "{}", tip.translation.vector);
+}
+
+/// The failures of a run that name `node`.
+fn failures_of<'a>(r: &'a Run, node: &str) -> Vec<&'a String> {
+    r.failures.iter().filter(|f| f.starts_with(&format!("{node}: "))).collect()
+}
+
+#[test]
+fn a_garment_that_slides_off_the_peg_is_found_on_the_table_and_hung_again() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.45, -0.1, 0.01), 0);
+    cell.slides_off = 1;
+    let r = run(&mut exec, &mut cell, 40_000);
+    assert_eq!(r.phase, Phase::Succeeded, "{:?}", r.failures);
+    let fell = failures_of(&r, "HangCheck");
+    assert_eq!(fell.len(), 1, "{:?}", r.failures);
+    assert!(fell[0].contains("fell off the peg"), "{fell:?}");
+    assert!(cell.garment.as_ref().unwrap().on_hook, "it hangs at the end");
+    assert_eq!(cell.joints, config.home, "the arm ends at home");
+    assert_all_inside(&exec, &cell);
+}
+
+#[test]
+fn a_garment_that_keeps_sliding_off_ends_failed_never_succeeded() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.45, -0.1, 0.01), 0);
+    cell.slides_off = 99;
+    let r = run(&mut exec, &mut cell, 40_000);
+    assert_eq!(r.phase, Phase::Failed, "{:?}", r.failures);
+    assert!(r.failures.last().unwrap().starts_with("HangCheck: fell off the peg"), "{:?}", r.failures);
+    assert_eq!(cell.slides_off, 99 - config.task_attempts as u32, "one hang per whole-task attempt");
+    assert!(!cell.garment.as_ref().unwrap().on_hook);
+}
+
+#[test]
+fn a_garment_that_slides_off_out_of_sight_ends_not_found_after_falling() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.45, -0.1, 0.01), 0);
+    cell.slides_off = 1;
+    cell.lands_at = None;
+    let r = run(&mut exec, &mut cell, 40_000);
+    assert_eq!(r.phase, Phase::Failed);
+    assert_eq!(r.failures.last().unwrap(), "GiveUp: not found after falling", "{:?}", r.failures);
+    assert_eq!(exec.status().last_failure.unwrap().reason, "not found after falling");
+}
+
+#[test]
+fn without_a_hang_check_the_task_never_succeeds() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.45, -0.1, 0.01), 0);
+    cell.hang_every = 0;
+    let r = run(&mut exec, &mut cell, 40_000);
+    assert_eq!(r.phase, Phase::Failed);
+    assert!(failures_of(&r, "HangCheck").iter().all(|f| f.contains("no hang check has arrived")), "{:?}", r.failures);
+    assert!(cell.garment.as_ref().unwrap().on_hook, "it does hang: the tree cannot tell, so it does not say so");
+}
+
+#[test]
+fn a_garment_dropped_during_the_carry_stops_the_carry_and_is_grasped_again() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.45, -0.1, 0.01), 0);
+    cell.drops = 1;
+    let r = run(&mut exec, &mut cell, 40_000);
+    assert_eq!(r.phase, Phase::Succeeded, "{:?}", r.failures);
+    let dropped = failures_of(&r, "StillHolding");
+    assert_eq!(dropped.len(), 1, "{:?}", r.failures);
+    assert!(dropped[0].contains("closed on nothing"));
+    assert!(cell.commands.contains(&Command::Stop), "the carry was stopped, not finished");
+    assert!(cell.garment.as_ref().unwrap().on_hook);
+    assert_all_inside(&exec, &cell);
+}
+
+#[test]
+fn a_garment_never_grasped_is_not_tried_again_as_a_whole_task() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, None, 0);
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!(r.phase, Phase::Failed);
+    // The gripper opens at the start and once after each failed attempt: no second round.
+    let openings = cell.commands.iter().filter(|c| matches!(c, Command::Gripper(_))).count();
+    assert_eq!(openings, 1 + config.attempts as usize, "{:?}", r.failures);
+    assert_eq!(exec.status().last_failure.unwrap().reason, "no garment grasped and lifted within the attempts");
 }
 
 #[test]

@@ -37,6 +37,10 @@ pub struct CellPlan {
     /// Where to write the run's transcript: every message sent, one JSON line each (see
     /// [`transcript_line`]); two runs of the same plan give the same file.
     pub transcript: Option<PathBuf>,
+    /// A folder to write the last frame of each of the cell's depth outputs to, as
+    /// `<output>.png` (16-bit): `depth.png` (the table camera), `peg_depth.png` (the peg
+    /// camera, what the hang check saw at the end).
+    pub last_frames: Option<PathBuf>,
 }
 
 /// What a run came to.
@@ -54,6 +58,8 @@ pub struct CellRun {
     pub grasped: bool,
     /// The physics' last word: a garment rests on the peg.
     pub hung: bool,
+    /// The hang check's last word (None: it sent nothing, or is not in the dataflow).
+    pub seen_hanging: Option<bool>,
     /// Simulated time the tree succeeded or failed at, seconds (None: the time ran out first).
     pub ended_at: Option<f64>,
     /// Simulated time the run stopped at, seconds.
@@ -73,6 +79,12 @@ impl CellRun {
         format!("{verdict} (tree {} after attempt {} at {:.1} s{failure})", self.phase, self.attempt, self.sim_time)
     }
 
+    /// The tree's verdict agrees with the physics': `succeeded` exactly when a garment rests on
+    /// the peg.
+    pub fn verdict_agrees(&self) -> bool {
+        (self.phase == "succeeded") == self.hung
+    }
+
     /// Takes in what the executive and the sim say.
     fn observe(&mut self, s: &Sent<'_>) {
         match (s.node, s.output) {
@@ -89,6 +101,11 @@ impl CellRun {
                 }
                 if self.ended_at.is_none() && matches!(self.phase.as_str(), "succeeded" | "failed") {
                     self.ended_at = Some(s.time.as_secs_f64());
+                }
+            }
+            (_, "hang") => {
+                if let Ok(h) = crate::message::cell::read_hang(s.metadata) {
+                    self.seen_hanging = Some(h.hanging);
                 }
             }
             (_, "outcome") => {
@@ -182,8 +199,16 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
         )),
         None => None,
     };
-    let observe = |run: &mut CellRun, transcript: &mut Option<std::io::BufWriter<std::fs::File>>, s: &Sent<'_>| {
+    let sim_id = flow.nodes.iter().find(|n| n.node_name() == Some("sim")).map(|n| n.id.clone()).unwrap_or_default();
+    let mut last_frames: std::collections::BTreeMap<String, (u32, u32, Vec<u16>)> = Default::default();
+    let keep_frames = plan.last_frames.is_some();
+    let mut observe = |run: &mut CellRun, transcript: &mut Option<std::io::BufWriter<std::fs::File>>, s: &Sent<'_>| {
         run.observe(s);
+        if keep_frames && s.node == sim_id && s.output.ends_with("depth") {
+            if let (Ok((w, h)), Ok(values)) = (crate::message::size(s.metadata), <&[u16]>::try_from(s.data)) {
+                last_frames.insert(s.output.to_string(), (w, h, values.to_vec()));
+            }
+        }
         if let Some(w) = transcript.as_mut() {
             // A failed write is reported when the file is flushed below.
             let _ = writeln!(w, "{}", transcript_line(s));
@@ -203,6 +228,12 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
     cell.stop(&mut |s| observe(&mut run, &mut transcript, s))?;
     if let (Some(w), Some(path)) = (transcript.as_mut(), &plan.transcript) {
         w.flush().map_err(|e| eyre::eyre!("{}: {e}", path.display()))?;
+    }
+    if let Some(dir) = &plan.last_frames {
+        std::fs::create_dir_all(dir).map_err(|e| eyre::eyre!("{}: {e}", dir.display()))?;
+        for (output, (w, h, values)) in &last_frames {
+            garmentflow_types::png_io::write_gray16(&dir.join(format!("{output}.png")), *w, *h, values)?;
+        }
     }
     run.sim_time = cell.now().as_secs_f64();
     Ok(run)

@@ -77,6 +77,10 @@ enum SimCommand {
         /// output, metadata, the data's type, length and hash): two runs compare with `diff`.
         #[arg(long)]
         transcript: Option<PathBuf>,
+        /// Write the last frame of each of the cell's depth outputs to this folder as 16-bit
+        /// PNGs: depth.png (the table camera), peg_depth.png (what the hang check saw last).
+        #[arg(long)]
+        last_frames: Option<PathBuf>,
     },
     /// Print the scene's MuJoCo model (MJCF), e.g. to open it in MuJoCo's `simulate`.
     World(SceneChoice),
@@ -189,8 +193,18 @@ fn copy_camera(layout: &CellLayout, dir: &Path) -> Result<(), Failure> {
 }
 
 fn run_command(args: &SimArgs) -> Result<(), Failure> {
-    if let SimCommand::Run { dataflow, scenario, seed, garment, profile, without, seconds, settle, transcript } =
-        &args.command
+    if let SimCommand::Run {
+        dataflow,
+        scenario,
+        seed,
+        garment,
+        profile,
+        without,
+        seconds,
+        settle,
+        transcript,
+        last_frames,
+    } = &args.command
     {
         let plan = CellPlan {
             dataflow: dataflow.clone(),
@@ -202,6 +216,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             seconds: *seconds,
             settle: *settle,
             transcript: transcript.clone(),
+            last_frames: last_frames.clone(),
         };
         let run = run_cell(&plan).map_err(|e| Failure::Run(format!("{e:#}")))?;
         println!("{}", run.summary());

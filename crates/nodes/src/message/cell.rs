@@ -8,10 +8,11 @@
 //! | `gripper_state` | Float64 `[width m]` | `command_id`, `busy`, `fault` |
 //! | `status` | UInt8, empty | `phase`, `active` (list), `attempt`, `last_failure`, `failed_node` |
 //! | `outcome` | UInt8, empty | `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung` |
+//! | `hang` | UInt8, empty | the depth frame's keys, `hanging`, `cloth_points`, `held_ms` |
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_executive::{
-    Command, ExecutiveStatus, GripperCommand, GripperState, MotionCommand, MoveKind, RobotState,
+    Command, ExecutiveStatus, GripperCommand, GripperState, HangState, MotionCommand, MoveKind, RobotState,
 };
 use garmentflow_motion::ur::{pose_from_ur, pose_to_ur};
 use garmentflow_motion::Joints;
@@ -188,6 +189,32 @@ pub fn read_status(m: &MetadataParameters) -> StatusMessage {
     }
 }
 
+/// The hang check's `hang` message for one depth frame (all metadata), keeping the frame's keys.
+pub fn hang_message(s: &HangState, frame: &MetadataParameters) -> (MetadataParameters, Payload) {
+    let mut m = super::frame_metadata(frame);
+    m.insert("hanging".into(), Parameter::Bool(s.hanging));
+    m.insert("cloth_points".into(), Parameter::Integer(s.cloth_points.min(i64::MAX as u64) as i64));
+    m.insert("held_ms".into(), Parameter::Integer(s.held.as_millis().min(i64::MAX as u128) as i64));
+    (m, Payload::U8(Vec::new()))
+}
+
+/// A `hang` message back into its fields; every one must be there.
+pub fn read_hang(m: &MetadataParameters) -> eyre::Result<HangState> {
+    let hanging = match m.get("hanging") {
+        Some(Parameter::Bool(b)) => *b,
+        _ => eyre::bail!("hang message lacks a boolean `hanging`"),
+    };
+    let count = |key: &str| match integer(m, key) {
+        Some(v) if v >= 0 => Ok(v as u64),
+        _ => eyre::bail!("hang message lacks a non-negative integer `{key}`"),
+    };
+    Ok(HangState {
+        hanging,
+        cloth_points: count("cloth_points")?,
+        held: std::time::Duration::from_millis(count("held_ms")?),
+    })
+}
+
 /// What the physics says happened: the simulated cell's `outcome` (never read by the tree).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Outcome {
@@ -274,6 +301,13 @@ mod tests {
         };
         let (m, p) = robot_state_message(&robot);
         assert_eq!(read_robot_state(&m, &p.into_arrow()).unwrap(), robot);
+        let hang = HangState { hanging: true, cloth_points: 1234, held: std::time::Duration::from_millis(1500) };
+        let (m, _) = hang_message(&hang, &MetadataParameters::new());
+        assert_eq!(read_hang(&m).unwrap(), hang);
+        let mut partial = m.clone();
+        partial.remove("held_ms");
+        assert!(read_hang(&partial).unwrap_err().to_string().contains("held_ms"));
+
         let idle = RobotState { fault: None, refused: None, busy: false, ..robot };
         let (m, p) = robot_state_message(&idle);
         assert_eq!(read_robot_state(&m, &p.into_arrow()).unwrap(), idle);

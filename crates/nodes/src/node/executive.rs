@@ -7,7 +7,9 @@ use std::time::{Duration, Instant};
 use dora_node_api::{DoraArray, MetadataParameters};
 use garmentflow_executive::{Executive, ExecutiveConfig, Perception};
 
-use crate::message::cell::{command_message, read_gripper_state, read_robot_state, read_status, status_message};
+use crate::message::cell::{
+    command_message, read_gripper_state, read_hang, read_robot_state, read_status, status_message,
+};
 use crate::message::{read_grasp_pose, GraspPoseMessage};
 use crate::runtime::{clock_of, BuildContext, Launch, Node, Outbox, Port, Stage};
 
@@ -30,6 +32,7 @@ impl Node for ExecutiveNode {
         Port { name: "grasp_pose", payload: "Float64 [x, y, z, qx, qy, qz, qw]", about: "perception's latest grasp" },
         Port { name: "robot_state", payload: "Float64 [q1 … q6]", about: "the arm's joints and command state" },
         Port { name: "gripper_state", payload: "Float64 [width]", about: "the fingers' opening and command state" },
+        Port { name: "hang", payload: "UInt8, empty", about: "the hang check: is the garment on the peg (`IsHanging`)" },
     ];
     const OUTPUTS: &'static [Port] = &[
         Port { name: "robot_command", payload: "Float64 6 × waypoints", about: "a motion (`joint` / `linear`) or `stop`" },
@@ -102,6 +105,10 @@ impl Stage for ExecutiveStage {
             }),
             "robot_state" => cell.set_robot(read_robot_state(m, data)?),
             "gripper_state" => cell.set_gripper(read_gripper_state(m, data)?),
+            "hang" => {
+                let at = self.now();
+                self.executive.cell.set_hang(read_hang(m)?, at);
+            }
             other => eyre::bail!("unexpected input `{other}`"),
         }
         Ok(())
