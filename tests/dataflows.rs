@@ -68,9 +68,9 @@ fn comparable(node: &Value) -> Value {
     n
 }
 
-/// The nodes that act on the cell, and the visual log that shows them; a perception-only
-/// dataflow leaves them out.
-const ACTING: [&str; 4] = ["executive", "robot", "gripper", "viz"];
+/// The nodes that act on the cell and check what it did (the peg camera and the hang check), and
+/// the visual log that shows them; a perception-only dataflow leaves them out.
+const ACTING: [&str; 6] = ["peg-camera", "hang-check", "executive", "robot", "gripper", "viz"];
 
 #[test]
 fn replay_dataflow_equals_the_hardware_one_but_for_the_camera() {
@@ -91,7 +91,9 @@ fn replay_dataflow_equals_the_hardware_one_but_for_the_camera() {
 }
 
 /// The hardware nodes the sim node stands in for, and where their outputs went.
-const SIMULATED: [(&str, &str); 5] = [
+const SIMULATED: [(&str, &str); 6] = [
+    // The peg camera first: its name contains the table camera's.
+    ("peg-camera/depth", "sim/peg_depth"),
     ("camera/image", "sim/image"),
     ("camera/depth", "sim/depth"),
     ("robot/state", "sim/robot_state"),
@@ -104,7 +106,7 @@ const SIMULATED: [(&str, &str); 5] = [
 #[test]
 fn sim_dataflow_equals_the_hardware_one_but_for_the_simulated_devices() {
     let (hw, sim) = (load("dataflow.yml"), load("dataflow.sim.yml"));
-    let replaced = ["camera", "robot", "gripper"];
+    let replaced = ["camera", "peg-camera", "robot", "gripper"];
     let rest: Vec<&Value> = hw.iter().filter(|n| !replaced.contains(&n["id"].as_str().unwrap_or(""))).collect();
     let sim_rest: Vec<&Value> = sim.iter().filter(|n| n["id"].as_str() != Some("sim")).collect();
     assert_eq!(sim.len(), sim_rest.len() + 1, "dataflow.sim.yml has one sim node");

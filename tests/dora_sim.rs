@@ -2,8 +2,9 @@
 //! the real perception (here HSV on the rendered blue collar, whose run is the same on every
 //! machine; the file's learned segmenter is `tests/lockstep.rs`'s), the behaviour tree and
 //! MuJoCo physics.
-//! The tree must run through the grasp, the lift-check and the hang and succeed, and the physics
-//! must agree that the collar was grasped and lifted 0.4 m, and the visual log must hold the run.
+//! The tree must run through the grasp, the lift-check, the hang and the hang check and succeed,
+//! the physics must agree that the collar was grasped and lifted 0.4 m and that the shirt is on
+//! the peg, and the visual log must hold the run.
 
 #[path = "support/dora.rs"]
 mod support;
@@ -64,6 +65,7 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
         "Retreat",
         "BackOverRod",
         "ReturnHome",
+        "LetItHang",
     ];
     let at = in_order(&visited, &order);
     assert_eq!(at, order.len(), "the tree's nodes in order; visited {visited:?}\n{logs}");
@@ -77,6 +79,8 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
     let outcomes: Vec<_> = messages.iter().filter(|m| m.topic == "sim/outcome").collect();
     let flag = |m: &dora_node_api::MetadataParameters, k: &str| matches!(m.get(k), Some(Parameter::Bool(true)));
     assert!(outcomes.iter().any(|o| flag(&o.metadata, "grasped")), "the sim never saw the collar lifted\n{logs}");
+    // The tree's `succeeded` rests on the hang check: the physics must have the shirt on the peg.
+    assert!(flag(&outcomes.last().unwrap().metadata, "hung"), "the tree succeeded, the shirt is not on the peg\n{logs}");
     // Outcomes are stamped with simulated time, which only moves forward.
     let times: Vec<f64> = outcomes
         .iter()

@@ -91,6 +91,8 @@ fn a_hanging_trial_reports_the_whole_task() {
     // 5 s later, by the physics' account, and the table counts it.
     assert_eq!(trial["outcome"], "success", "{doc}");
     assert!(stdout.contains("| fd | 1/1 | 100 % (1/1) [21–100] |"), "{stdout}");
+    // The tree's verdict rests on the hang check, and agrees with the physics'.
+    assert!(stdout.contains("equals the physics' (on the peg or not) in 1/1 runs"), "{stdout}");
 }
 
 #[test]
@@ -142,19 +144,25 @@ fn bad_dataflows_and_choices_are_refused_with_the_file_and_the_reason() {
 }
 
 #[test]
-fn the_cell_perceives_with_the_learned_segmenter_from_depth_alone() {
+fn the_cell_perceives_with_the_learned_segmenter_and_the_tree_reports_the_fall_it_sees() {
     // The dataflow's own profile: the shipped U-Net, whose segmenter node sees only the depth
-    // image. The tree's grasp must still take the folded shirt by its collar, by the physics'
-    // own account (on this scene at its second attempt). Needs ORT_DYLIB_PATH (`./run test`).
-    let args = ["sim", "run", "--without", "viz", "--seconds", "25"];
+    // image. The tree takes the folded shirt by its collar (by the physics' own account, at its
+    // second attempt) and hangs it; the shirt slides off the rod after the release. The hang
+    // check sees the rod empty, the tree looks for the shirt on the table again, does not find
+    // its collar and ends `failed` — never `succeeded` with the shirt off the peg.
+    // Needs ORT_DYLIB_PATH (`./run test`).
+    let args = ["sim", "run", "--without", "viz", "--seconds", "90"];
     let out = garmentflow_in(&repo(), &args).output().unwrap();
     let (stdout, err) = text(&out);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("[Lift] attempt"), "{err}");
     assert!(err.contains("lifted: grasp succeeded"), "the collar was never lifted\n{err}");
-    // By the physics' account the collar was grasped (and, by the 25 s cut-off, may already be
-    // on the peg).
-    assert!(stdout.starts_with("grasped") || stdout.starts_with("hangs on the peg"), "{stdout}");
+    assert!(err.contains("a garment hangs on the peg"), "the shirt was never on the peg\n{err}");
+    assert!(err.contains("last failure: HangCheck: fell off the peg"), "the hang check missed the fall\n{err}");
+    assert!(
+        stdout.starts_with("grasped, not on the peg at the end (tree failed")
+            && stdout.contains("last failure GiveUp: not found after falling"),
+        "{stdout}"
+    );
 }
 
 #[test]

@@ -107,12 +107,17 @@ impl<W> Leaf<W> for Sleep {
     }
 }
 
-/// Writes the text `value` to the entry `output_key` points at.
+/// Writes the text `value` to the entry named `output_key`, as BT.CPP does: the port holds the
+/// entry's name (`output_key="answer"`), not a `{key}` reference.
 struct SetBlackboard;
 impl<W> Leaf<W> for SetBlackboard {
     fn tick(&mut self, ctx: &mut Ctx<'_, W>) -> Status {
-        match ctx.input::<String>("value").and_then(|v| ctx.output_text("output_key", &v)) {
-            Ok(()) => Status::Success,
+        match ctx.input::<String>("value").and_then(|v| Ok((v, ctx.input::<String>("output_key")?))) {
+            Ok((value, key)) if !key.is_empty() => {
+                ctx.write_entry_text(&key, &value);
+                Status::Success
+            }
+            Ok(_) => ctx.fail("SetBlackboard: output_key names no entry"),
             Err(e) => ctx.fail(e),
         }
     }
@@ -128,7 +133,7 @@ pub(crate) fn register_leaves<W: 'static>(r: &mut Registry<W>) {
     r.register("Sleep", LeafKind::Action, vec![msec], || Sleep { until: Duration::ZERO });
     let ports = vec![
         PortSpec::input::<String>("value", "text to write"),
-        PortSpec::output::<String>("output_key", "entry to write it to"),
+        PortSpec::input::<String>("output_key", "the name of the entry to write it to"),
     ];
     r.register("SetBlackboard", LeafKind::Action, ports, || SetBlackboard);
 }

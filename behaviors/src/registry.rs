@@ -94,15 +94,9 @@ impl<W> Ctx<'_, W> {
         }
     }
 
-    pub(crate) fn output_text(&mut self, port: &str, text: &str) -> Result<(), PortError> {
-        match self.ports.get(port) {
-            Some(Binding::Key(key)) => {
-                self.board.set_text(self.scope, key, text);
-                Ok(())
-            }
-            Some(Binding::Literal(_)) => Err(PortError::NotWritable(port.into())),
-            None => Err(PortError::Undeclared(port.into())),
-        }
+    /// Writes `text` to the entry `key` of this node's scope (SetBlackboard's way).
+    pub(crate) fn write_entry_text(&mut self, key: &str, text: &str) {
+        self.board.set_text(self.scope, key, text);
     }
 
     /// Records why this node fails (the tree keeps the last reason) and returns `Failure`.

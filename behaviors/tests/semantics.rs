@@ -295,3 +295,25 @@ fn decorator_ports_may_come_from_the_blackboard() {
     w.script("s", &[Failure, Failure, Success]);
     assert_eq!(t.tick(&mut w, ms(0)), Failure);
 }
+
+#[test]
+fn set_blackboard_writes_the_entry_its_output_key_names() {
+    // BT.CPP's form: `output_key` holds the entry's name; a later `{key}` reads the value, in
+    // the subtree too when it is autoremapped.
+    let xml = r#"<root BTCPP_format="4" main_tree_to_execute="Main">
+      <BehaviorTree ID="Main">
+        <Sequence>
+          <SetBlackboard value="2.5" output_key="x"/>
+          <Double name="first" input="{x}" output="{y}"/>
+          <SubTree ID="Inner" _autoremap="true"/>
+          <Double name="last" input="{x}" output="{z}"/>
+        </Sequence>
+      </BehaviorTree>
+      <BehaviorTree ID="Inner"><SetBlackboard value="4" output_key="x"/></BehaviorTree>
+    </root>"#;
+    let mut t = Tree::from_xml(xml, Path::new("set.xml"), &registry()).unwrap();
+    let mut w = World::default();
+    assert_eq!(t.tick(&mut w, ms(0)), Success);
+    assert_eq!(w.take_log(), ["first read 2.5", "last read 4"]);
+    assert_eq!(t.blackboard().get::<f64>("y"), Ok(Some(5.0)));
+}

@@ -6,7 +6,7 @@
     <Sequence>
       <MoveToJoints name="StartAtHome" joints="{home}" speed="{joint_speed}"/>
       <OpenGripper name="OpenToStart"/>
-      <SetBlackboard name="NothingGraspedYet" value="no garment grasped and lifted within the attempts" output_key="{not_grasped}"/>
+      <SetBlackboard name="NothingGraspedYet" value="no garment grasped and lifted within the attempts" output_key="not_grasped"/>
       <!-- A whole task: grasp, carry, hang, check. A garment that falls off the peg or out of
            the fingers is looked for again on the table (where it usually lands); one that was
            never grasped ends the task. -->
@@ -32,7 +32,7 @@
             </Sequence>
             <ForceFailure name="LookAgain">
               <Sequence>
-                <SetBlackboard name="AfterAFall" value="not found after falling" output_key="{not_grasped}"/>
+                <SetBlackboard name="AfterAFall" value="not found after falling" output_key="not_grasped"/>
                 <SubTree ID="Recover" _autoremap="true"/>
               </Sequence>
             </ForceFailure>
