@@ -158,7 +158,17 @@ fn config_check_passes_the_shipped_cell_and_names_each_problem() {
     let dir = std::env::temp_dir().join(format!("gf-config-check-{}", std::process::id()));
     std::fs::create_dir_all(dir.join("config/regions")).unwrap();
     std::fs::create_dir_all(dir.join("behaviors/trees")).unwrap();
-    for f in ["camera.yaml", "executive.yaml", "safety.yaml", "robot.yaml", "gripper.yaml", "regions/collar.yaml"] {
+    for f in [
+        "camera.yaml",
+        "peg_camera.yaml",
+        "peg.yaml",
+        "hang_check.yaml",
+        "executive.yaml",
+        "safety.yaml",
+        "robot.yaml",
+        "gripper.yaml",
+        "regions/collar.yaml",
+    ] {
         std::fs::copy(root.join("config").join(f), dir.join("config").join(f)).unwrap();
     }
     std::fs::copy(root.join("behaviors/trees/hang_garment.xml"), dir.join("behaviors/trees/hang_garment.xml")).unwrap();

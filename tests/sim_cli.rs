@@ -130,8 +130,9 @@ fn bad_layouts_and_scenes_are_refused_with_the_reason() {
     let text = std::fs::read_to_string(repo().join("config/sim.yaml")).unwrap();
     let bad = dir.join("sim.yaml");
     std::fs::write(&bad, text.replace("timestep: 0.008", "timestep: 0.5")).unwrap();
-    std::fs::copy(repo().join("config/camera.yaml"), dir.join("camera.yaml")).unwrap();
-    std::fs::copy(repo().join("config/safety.yaml"), dir.join("safety.yaml")).unwrap();
+    for f in ["camera.yaml", "peg_camera.yaml", "peg.yaml", "safety.yaml"] {
+        std::fs::copy(repo().join("config").join(f), dir.join(f)).unwrap();
+    }
     let out = garmentflow(&["sim", "--layout", bad.to_str().unwrap(), "world"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1));

@@ -1,7 +1,8 @@
 //! The executive, robot and gripper nodes in-process (no daemon), their real `on_input`, wired as
 //! in `dataflow.yml`, against the controller peer on loopback and the gripper firmware peer on a
 //! pseudo-terminal. A scripted camera reports the collar until the gripper has closed on it and
-//! then no region (the collar was carried away), so the run goes through the whole tree.
+//! then no region (the collar was carried away), and a scripted hang check sees the garment on
+//! the peg once the fingers have opened again, so the run goes through the whole tree.
 
 use std::path::{Path, PathBuf};
 use std::thread;
@@ -10,7 +11,9 @@ use std::time::{Duration, Instant};
 use dora_node_api::{DoraArray, IntoArrow, MetadataParameters, Parameter};
 use garmentflow_drivers::peer::gripper::GripperPeer;
 use garmentflow_drivers::peer::ur::UrPeer;
+use garmentflow_executive::HangState;
 use garmentflow_motion::UrModel;
+use garmentflow_nodes::message::cell::hang_message;
 use garmentflow_nodes::registry;
 use garmentflow_nodes::runtime::{Outbox, Stage};
 
@@ -97,6 +100,8 @@ fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
     let start = Instant::now();
     let mut frame = 0;
     let mut closed = false;
+    // The peg camera's part: once the fingers open again after the grasp, the garment hangs.
+    let mut released: Option<Instant> = None;
     let mut phases = Vec::new();
     let mut commands = Vec::new();
     while start.elapsed() < Duration::from_secs(90) {
@@ -106,12 +111,19 @@ fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
         for (_, m, d) in feed(hand.as_mut(), "tick", tick().0, tick().1) {
             let width: &[f64] = (&d).try_into().unwrap();
             closed |= width[0] < 0.01;
+            if closed && width[0] > 0.08 && released.is_none() {
+                released = Some(Instant::now());
+            }
             feed(executive.as_mut(), "gripper_state", m, d);
         }
         frame += 1;
         if frame % 3 == 0 {
             let (m, d) = grasp_message(frame, !closed);
             feed(executive.as_mut(), "grasp_pose", m, d);
+            let held = released.map_or(Duration::ZERO, |t| t.elapsed());
+            let hang = HangState { hanging: released.is_some(), cloth_points: if released.is_some() { 3000 } else { 0 }, held };
+            let (m, d) = hang_message(&hang, &MetadataParameters::new());
+            feed(executive.as_mut(), "hang", m, d.into_arrow());
         }
         let mut done = None;
         for (output, m, d) in feed(executive.as_mut(), "tick", tick().0, tick().1) {
