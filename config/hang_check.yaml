@@ -9,4 +9,5 @@ across: [0.02, 0.15]         # metres across the rod, horizontally, + away from 
 below: 0.30                  # metres below the rod's axis (stops 0.10 above the table)
 above: 0.08                  # metres above it: cloth draped over the rod
 beyond_ends: 0.05            # metres past the rod's ends along it
-min_points: 400              # cloth points a frame needs to say "hanging"
+min_points: 100              # cloth points a frame needs to say "hanging": hanging garments showed
+                             # 141 to ~2 000, fallen ones 0 (results/checks/README.md)

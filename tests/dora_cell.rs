@@ -69,7 +69,8 @@ fn dataflow(dir: &Path, ur: &Peer, gripper: &Peer) -> PathBuf {
     std::fs::write(dir.join("robot.yaml"), robot).unwrap();
     std::fs::write(
         dir.join("gripper.yaml"),
-        format!("device: {}\nbaud: 115200\ntimeout_ms: 300\n", gripper.get("device")),
+        // A loaded machine (the suite runs beside it) can delay the pty by more than 300 ms.
+        format!("device: {}\nbaud: 115200\ntimeout_ms: 1000\n", gripper.get("device")),
     )
     .unwrap();
     let executive = std::fs::read_to_string(root.join("config/executive.yaml"))
