@@ -43,4 +43,5 @@ motion:
 hang_check:                   # after the release, with the arm home: is the garment on the peg?
   settle_ms: 1500             # wait this long first (a garment sliding off takes about a second)
   held_ms: 1000               # seen hanging this long without a break (the hang-check node counts)
-  max_age_ms: 500             # a reading older than this is no reading (a stalled camera or node)
+  max_age_ms: 2000            # a reading older than this is none (a stalled camera or node): 10 peg-camera
+                              # frames; under dora the simulated cell runs slower than real time

@@ -73,7 +73,19 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
         Some(Parameter::String(s)) => s.clone(),
         _ => String::new(),
     };
-    assert_eq!(phase(&statuses.last().unwrap().metadata), "succeeded", "visited {visited:?}");
+    let failures: Vec<String> = statuses
+        .iter()
+        .filter_map(|s| match s.metadata.get("last_failure") {
+            Some(Parameter::String(f)) if !f.is_empty() => Some(f.clone()),
+            _ => None,
+        })
+        .fold(Vec::new(), |mut all, f| {
+            if all.last() != Some(&f) {
+                all.push(f);
+            }
+            all
+        });
+    assert_eq!(phase(&statuses.last().unwrap().metadata), "succeeded", "visited {visited:?}, failures {failures:?}");
 
     // The physics' own account: the collar was held between the pads and lifted 0.4 m.
     let outcomes: Vec<_> = messages.iter().filter(|m| m.topic == "sim/outcome").collect();
