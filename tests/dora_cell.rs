@@ -86,11 +86,8 @@ fn dataflow(dir: &Path, ur: &Peer, gripper: &Peer) -> PathBuf {
     // The peg camera sees an empty peg (a recorded frame of a shirt that slid off).
     let peg_frames = dir.join("peg");
     std::fs::create_dir_all(peg_frames.join("depth")).unwrap();
-    std::fs::copy(
-        root.join("operators/hang-check/tests/data/fallen.png"),
-        peg_frames.join("depth/000000.png"),
-    )
-    .unwrap();
+    std::fs::copy(root.join("operators/hang-check/tests/data/fallen.png"), peg_frames.join("depth/000000.png"))
+        .unwrap();
     let doc: Value = serde_yaml::from_str(&std::fs::read_to_string(root.join("dataflow.yml")).unwrap()).unwrap();
     let mut nodes = doc["nodes"].as_sequence().unwrap().clone();
     for node in &mut nodes {
@@ -109,7 +106,9 @@ fn dataflow(dir: &Path, ur: &Peer, gripper: &Peer) -> PathBuf {
         }
         if m.get("id").and_then(Value::as_str) == Some("hang-check") {
             let env = m.get_mut("env").and_then(Value::as_mapping_mut).unwrap();
-            for (key, file) in [("GARMENTFLOW_CAMERA", "peg_camera.yaml"), ("GARMENTFLOW_HANG_CHECK", "hang_check.yaml")] {
+            for (key, file) in
+                [("GARMENTFLOW_CAMERA", "peg_camera.yaml"), ("GARMENTFLOW_HANG_CHECK", "hang_check.yaml")]
+            {
                 env.insert(key.into(), root.join("config").join(file).display().to_string().into());
             }
             m.insert("path".into(), bin.into());

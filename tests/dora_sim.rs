@@ -92,7 +92,10 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
     let flag = |m: &dora_node_api::MetadataParameters, k: &str| matches!(m.get(k), Some(Parameter::Bool(true)));
     assert!(outcomes.iter().any(|o| flag(&o.metadata, "grasped")), "the sim never saw the collar lifted\n{logs}");
     // The tree's `succeeded` rests on the hang check: the physics must have the shirt on the peg.
-    assert!(flag(&outcomes.last().unwrap().metadata, "hung"), "the tree succeeded, the shirt is not on the peg\n{logs}");
+    assert!(
+        flag(&outcomes.last().unwrap().metadata, "hung"),
+        "the tree succeeded, the shirt is not on the peg\n{logs}"
+    );
     // Outcomes are stamped with simulated time, which only moves forward.
     let times: Vec<f64> = outcomes
         .iter()

@@ -224,8 +224,11 @@ fn verdict_agreement(out: &mut String, records: &[&TrialRecord]) {
         for r in disagreements {
             let phase = r.run.as_ref().and_then(|v| v.get("phase")).and_then(|p| p.as_str()).unwrap_or("?");
             let physics = if r.outcome == Outcome::Success { "on the peg" } else { "not on the peg" };
-            let _ =
-                writeln!(out, "| {} | {} | {} | {physics} | {phase} | `{}` |", r.garment, r.configuration, r.seed, r.command);
+            let _ = writeln!(
+                out,
+                "| {} | {} | {} | {physics} | {phase} | `{}` |",
+                r.garment, r.configuration, r.seed, r.command
+            );
         }
         out.push('\n');
     }

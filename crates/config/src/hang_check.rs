@@ -72,8 +72,10 @@ mod tests {
             .replace("safety: safety.yaml", &format!("safety: {}", config.join("safety.yaml").display()));
         let bad = dir.join("hang_check.yaml");
         let below = pointed.lines().position(|l| l.starts_with("below:")).unwrap() + 1;
-        let text: String =
-            pointed.lines().map(|l| if l.starts_with("below:") { "below: 0.5\n".to_string() } else { format!("{l}\n") }).collect();
+        let text: String = pointed
+            .lines()
+            .map(|l| if l.starts_with("below:") { "below: 0.5\n".to_string() } else { format!("{l}\n") })
+            .collect();
         std::fs::write(&bad, text).unwrap();
         let e = hang_volume_from_file(&bad).unwrap_err().to_string();
         assert!(e.contains("hang_check.yaml") && e.contains(&format!(":{below}")) && e.contains("table"), "{e}");

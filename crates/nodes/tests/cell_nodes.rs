@@ -121,7 +121,11 @@ fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
             let (m, d) = grasp_message(frame, !closed);
             feed(executive.as_mut(), "grasp_pose", m, d);
             let held = released.map_or(Duration::ZERO, |t| t.elapsed());
-            let hang = HangState { hanging: released.is_some(), cloth_points: if released.is_some() { 3000 } else { 0 }, held };
+            let hang = HangState {
+                hanging: released.is_some(),
+                cloth_points: if released.is_some() { 3000 } else { 0 },
+                held,
+            };
             let (m, d) = hang_message(&hang, &MetadataParameters::new());
             feed(executive.as_mut(), "hang", m, d.into_arrow());
         }

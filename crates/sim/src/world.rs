@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 
 use garmentflow_motion::Envelope;
 use garmentflow_types::config_file::read_yaml;
-use garmentflow_types::{CameraModel, InputError};
 pub use garmentflow_types::Peg;
+use garmentflow_types::{CameraModel, InputError};
 use serde::Deserialize;
 
 use crate::garment::{GarmentMesh, GarmentSpec};
