@@ -4,8 +4,9 @@
 peg: peg.yaml                # the rod and the post (the simulated cell builds them from it)
 safety: safety.yaml          # the table's height: the peg's heights are above it
 bar_clearance: 0.01          # points this close to a bar's surface are the bar (noise, calibration)
-across: [0.02, 0.15]         # metres across the rod, horizontally, + away from the robot: the far
-                             # side, where a garment released beyond the rod hangs and the arm never is
+across: [-0.15, 0.15]        # metres across the rod, horizontally (+ away from the robot): both sides
+                             # (a P1 hung mostly on the robot's side, 90 points on the far side alone);
+                             # the arm at home is outside it (0 points in every frame before the grasp)
 below: 0.30                  # metres below the rod's axis (stops 0.10 above the table)
 above: 0.08                  # metres above it: cloth draped over the rod
 beyond_ends: 0.05            # metres past the rod's ends along it

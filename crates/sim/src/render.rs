@@ -275,8 +275,10 @@ pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec
             continue;
         }
         let (u1, v1) = (u1 as usize, v1 as usize);
+        let edges = [(s[1], s[2]), (s[2], s[0]), (s[0], s[1])];
         for v in v0..=v1 {
-            for u in u0..=u1 {
+            let Some((first, last)) = row_span(&edges, area, v as f64, u0, u1) else { continue };
+            for u in first..=last {
                 let (x, y) = (u as f64, v as f64);
                 let b0 = ((s[1].0 - x) * (s[2].1 - y) - (s[2].0 - x) * (s[1].1 - y)) / area;
                 let b1 = ((s[2].0 - x) * (s[0].1 - y) - (s[0].0 - x) * (s[2].1 - y)) / area;
@@ -302,6 +304,34 @@ pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec
     (depth, rgb)
 }
 
+/// The columns of row `y` that may lie inside the triangle whose edges are `edges` (signed
+/// screen area `area`), within `u0..=u1`: each edge function is linear along a row, so the
+/// inside is an interval. It is widened by a pixel on each side and every pixel in it is still
+/// tested exactly, so the picture is the same as testing the whole bounding box, in a fraction
+/// of the time (the floor and table triangles span most of the image).
+fn row_span(edges: &[((f64, f64), (f64, f64)); 3], area: f64, y: f64, u0: usize, u1: usize) -> Option<(usize, usize)> {
+    let (mut lo, mut hi) = (u0 as f64, u1 as f64);
+    for &((ax, ay), (bx, by)) in edges {
+        // (ax - x)(by - y) - (bx - x)(ay - y) = slope·x + offset, inside where its sign is area's.
+        let slope = (ay - y) - (by - y);
+        let offset = ax * (by - y) - bx * (ay - y);
+        let (slope, offset) = if area < 0.0 { (-slope, -offset) } else { (slope, offset) };
+        if slope.abs() < 1e-6 {
+            continue; // nearly level with the row: leave it to the exact test
+        }
+        let cross = -offset / slope;
+        if slope > 0.0 {
+            lo = lo.max(cross - 1.0);
+        } else {
+            hi = hi.min(cross + 1.0);
+        }
+    }
+    if !(lo <= hi) {
+        return None;
+    }
+    Some((lo.ceil().max(u0 as f64) as usize, hi.floor().min(u1 as f64) as usize))
+}
+
 /// Applies the D435i error model to metric depth and quantises it to raw units.
 pub fn sensor_depth(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rng: &mut Rng) -> Vec<u16> {
     let mut raw = vec![0u16; metric.len()];
@@ -314,24 +344,28 @@ pub fn sensor_depth(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rn
 pub fn sensor_depth_into(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rng: &mut Rng, raw: &mut [u16]) {
     let (w, h) = (camera.width as usize, camera.height as usize);
     let baseline_px = camera.fx * noise.baseline;
-    for (k, &z) in metric.iter().enumerate() {
-        raw[k] = 0;
-        if z <= 0.0 {
-            continue;
+    let step = noise.edge_hole_step;
+    for v in 0..h {
+        for u in 0..w {
+            let k = v * w + u;
+            let z = metric[k];
+            raw[k] = 0;
+            if z <= 0.0 {
+                continue;
+            }
+            // An occlusion edge: a neighbour much nearer hides this pixel from one of the two imagers.
+            let nearer = |j: usize| metric[j] > 0.0 && z - metric[j] > step;
+            let hole = (u > 0 && nearer(k - 1))
+                || (u + 1 < w && nearer(k + 1))
+                || (v > 0 && nearer(k - w))
+                || (v + 1 < h && nearer(k + w));
+            let sigma = z * z * noise.subpixel / baseline_px;
+            let noisy = z + sigma * rng.normal();
+            if hole {
+                continue;
+            }
+            raw[k] = (noisy / camera.depth_scale).round().clamp(1.0, u16::MAX as f64) as u16;
         }
-        // An occlusion edge: a neighbour much nearer hides this pixel from one of the two imagers.
-        let (u, v) = (k % w, k / w);
-        let nearer = |j: usize| metric[j] > 0.0 && z - metric[j] > noise.edge_hole_step;
-        let hole = (u > 0 && nearer(k - 1))
-            || (u + 1 < w && nearer(k + 1))
-            || (v > 0 && nearer(k - w))
-            || (v + 1 < h && nearer(k + w));
-        let sigma = z * z * noise.subpixel / baseline_px;
-        let noisy = z + sigma * rng.normal();
-        if hole {
-            continue;
-        }
-        raw[k] = (noisy / camera.depth_scale).round().clamp(1.0, u16::MAX as f64) as u16;
     }
 }
 
@@ -342,4 +376,82 @@ pub fn render(cell: &SimCell, rng: &mut Rng) -> Frame {
     let depth = sensor_depth(camera, &cell.layout.noise, &metric, rng);
     let tags = (0..cell.garments().len()).map(|g| tag_point(cell, g, &metric)).collect();
     Frame { width: camera.width, height: camera.height, depth, rgb, tags }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use garmentflow_types::CameraModel;
+
+    /// Every pixel of the bounding box tested: what the row spans must reproduce exactly.
+    fn rasterise_every_pixel(camera: &CameraModel, triangles: &[Triangle]) -> Vec<f64> {
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let mut depth = vec![0.0; w * h];
+        let mut order = vec![f64::INFINITY; w * h];
+        let to_camera = base_to_camera(camera);
+        for tri in triangles {
+            let c = tri.corners.map(|p| (to_camera * Point3::from(p)).coords);
+            if c.iter().any(|p| p.z <= 0.05) || (c[1] - c[0]).cross(&(c[2] - c[0])).norm() < 1e-12 {
+                continue;
+            }
+            let s = c.map(|p| (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy));
+            let inv_z = c.map(|p| 1.0 / p.z);
+            let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[2].0 - s[0].0) * (s[1].1 - s[0].1);
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            for v in 0..h {
+                for u in 0..w {
+                    let (x, y) = (u as f64, v as f64);
+                    let b0 = ((s[1].0 - x) * (s[2].1 - y) - (s[2].0 - x) * (s[1].1 - y)) / area;
+                    let b1 = ((s[2].0 - x) * (s[0].1 - y) - (s[0].0 - x) * (s[2].1 - y)) / area;
+                    let b2 = 1.0 - b0 - b1;
+                    if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
+                        continue;
+                    }
+                    let z = 1.0 / (b0 * inv_z[0] + b1 * inv_z[1] + b2 * inv_z[2]);
+                    let k = v * w + u;
+                    if z - tri.bias < order[k] {
+                        order[k] = z - tri.bias;
+                        depth[k] = z;
+                    }
+                }
+            }
+        }
+        depth
+    }
+
+    #[test]
+    fn row_spans_give_the_same_picture_as_testing_every_pixel() {
+        let layout = crate::CellLayout::repository_default().unwrap();
+        let mut camera = layout.camera.clone();
+        // A small image keeps the every-pixel reference quick; the triangles are the scene's
+        // (floor, table, peg, arm, a garment) plus slivers and near-level edges.
+        camera.width = 160;
+        camera.height = 120;
+        camera.fx /= 4.0;
+        camera.fy /= 4.0;
+        camera.cx /= 4.0;
+        camera.cy /= 4.0;
+        let cell = crate::scenario::Scenario::named("fd", 1, None).unwrap().build(&layout).unwrap();
+        let mut triangles = scene_triangles(&cell);
+        let mut rng = Rng::new(3);
+        for _ in 0..300 {
+            let centre = Vector3::new(rng.range(0.1, 1.0), rng.range(-0.6, 0.6), rng.range(-0.1, 0.3));
+            let corner = |rng: &mut Rng, spread: f64| {
+                centre + Vector3::new(rng.range(-spread, spread), rng.range(-spread, spread), rng.range(-0.01, 0.01))
+            };
+            let spread = if rng.uniform() < 0.5 { 0.02 } else { 0.3 };
+            let a = corner(&mut rng, spread);
+            let b = corner(&mut rng, spread);
+            // every fifth a sliver: its third corner almost on the line through the first two
+            let c = if rng.uniform() < 0.2 { a + (b - a) * 0.5 + Vector3::new(0.0, 1e-4, 0.0) } else { corner(&mut rng, spread) };
+            triangles.push(Triangle { corners: [a, b, c], colour: [1, 2, 3], bias: rng.range(0.0, 0.004) });
+        }
+        let (depth, _) = rasterise(&camera, &triangles);
+        let reference = rasterise_every_pixel(&camera, &triangles);
+        let differing = depth.iter().zip(&reference).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+        assert_eq!(differing, 0, "{differing} of {} pixels differ", depth.len());
+        assert!(depth.iter().filter(|&&z| z > 0.0).count() > depth.len() / 2, "the scene fills the view");
+    }
 }

@@ -22,8 +22,8 @@ pub struct HangVolume {
     /// Points this much beyond a bar's surface still count as the bar (depth noise, calibration).
     pub bar_clearance: f64,
     /// Where across the rod cloth is looked for, `[near, far]` metres: horizontal offsets from
-    /// the rod's axis along `up × rod direction` (for a rod along +x, +y). A garment released
-    /// beyond the rod hangs on its far side; the near side is where the arm comes and goes.
+    /// the rod's axis along `up × rod direction` (for a rod along +x, +y). A garment hangs on
+    /// either side; a range on one side leaves out where something else (an arm) may stand.
     pub across: [f64; 2],
     /// How far below the rod's axis.
     pub below: f64,
