@@ -445,7 +445,11 @@ mod tests {
             let a = corner(&mut rng, spread);
             let b = corner(&mut rng, spread);
             // every fifth a sliver: its third corner almost on the line through the first two
-            let c = if rng.uniform() < 0.2 { a + (b - a) * 0.5 + Vector3::new(0.0, 1e-4, 0.0) } else { corner(&mut rng, spread) };
+            let c = if rng.uniform() < 0.2 {
+                a + (b - a) * 0.5 + Vector3::new(0.0, 1e-4, 0.0)
+            } else {
+                corner(&mut rng, spread)
+            };
             triangles.push(Triangle { corners: [a, b, c], colour: [1, 2, 3], bias: rng.range(0.0, 0.004) });
         }
         let (depth, _) = rasterise(&camera, &triangles);
