@@ -58,6 +58,10 @@ pub struct CellRun {
     pub grasped: bool,
     /// The physics' last word: a garment rests on the peg.
     pub hung: bool,
+    /// At the end, vertices of a garment on the rod (the one with most there; 0: none).
+    pub on_rod: i64,
+    /// At the end, the fraction of that garment off the table (resting on the peg needs half).
+    pub raised: f64,
     /// The hang check's last word (None: it sent nothing, or is not in the dataflow).
     pub seen_hanging: Option<bool>,
     /// Simulated time the tree succeeded or failed at, seconds (None: the time ran out first).
@@ -69,8 +73,11 @@ pub struct CellRun {
 impl CellRun {
     /// One line about the run.
     pub fn summary(&self) -> String {
+        let caught =
+            format!("grasped, caught on the rod but {:.0}% of it on the table at the end", 100.0 * (1.0 - self.raised));
         let verdict = match (self.hung, self.grasped) {
             (true, _) => "hangs on the peg",
+            (false, true) if self.on_rod > 0 => caught.as_str(),
             (false, true) => "grasped, not on the peg at the end",
             (false, false) => "never grasped",
         };
@@ -112,6 +119,8 @@ impl CellRun {
                 let outcome = read_outcome(s.metadata);
                 self.grasped |= outcome.grasped;
                 self.hung = outcome.hung;
+                self.on_rod = outcome.on_rod;
+                self.raised = outcome.raised;
             }
             _ => {}
         }

@@ -230,6 +230,10 @@ pub struct Outcome {
     pub grasped: bool,
     /// A garment rests on the peg.
     pub hung: bool,
+    /// Vertices touching the rod, of the garment with the most there (0: none on it).
+    pub on_rod: i64,
+    /// The fraction of that garment raised off the table (resting on the peg needs half).
+    pub raised: f64,
 }
 
 /// An `outcome` message (all metadata).
@@ -241,6 +245,8 @@ pub fn outcome_message(o: &Outcome) -> (MetadataParameters, Payload) {
     m.insert("lifted".into(), Parameter::Float(o.lifted));
     m.insert("grasped".into(), Parameter::Bool(o.grasped));
     m.insert("hung".into(), Parameter::Bool(o.hung));
+    m.insert("on_rod".into(), Parameter::Integer(o.on_rod));
+    m.insert("raised".into(), Parameter::Float(o.raised));
     (m, Payload::U8(Vec::new()))
 }
 
@@ -259,6 +265,11 @@ pub fn read_outcome(m: &MetadataParameters) -> Outcome {
         },
         grasped: flag(m, "grasped"),
         hung: flag(m, "hung"),
+        on_rod: integer(m, "on_rod").unwrap_or(0),
+        raised: match m.get("raised") {
+            Some(Parameter::Float(r)) => *r,
+            _ => 0.0,
+        },
     }
 }
 
@@ -321,7 +332,16 @@ mod tests {
         assert_eq!(read.line(), "running [Lift] attempt 2");
         (read.failed_node, read.last_failure) = ("Grasp".into(), "nothing held".into());
         assert_eq!(read.line(), "running [Lift] attempt 2; last failure: Grasp: nothing held");
-        let o = Outcome { sim_time: 3.5, held_vertices: 12, on_region: true, lifted: 0.41, grasped: true, hung: false };
+        let o = Outcome {
+            sim_time: 3.5,
+            held_vertices: 12,
+            on_region: true,
+            lifted: 0.41,
+            grasped: true,
+            hung: false,
+            on_rod: 7,
+            raised: 0.44,
+        };
         assert_eq!(read_outcome(&outcome_message(&o).0), o);
     }
 

@@ -81,7 +81,7 @@ impl Node for SimNode {
         Port {
             name: "outcome",
             payload: "UInt8, empty",
-            about: "what the physics says: `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung`",
+            about: "what the physics says: `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung`, `on_rod`, `raised`",
         },
     ];
     type Args = SimArgs;
@@ -287,6 +287,7 @@ impl SimStage {
         let hangs = self.cell.hang_outcomes();
         let hung = hangs.iter().any(|h| h.success);
         let on_rod = hangs.iter().map(|h| h.on_rod).sum::<usize>();
+        let most_on_rod = hangs.iter().max_by_key(|h| h.on_rod);
         let outcome = Outcome {
             sim_time: self.cell.time(),
             held_vertices: g.held_vertices as i64,
@@ -294,6 +295,8 @@ impl SimStage {
             lifted: g.lifted,
             grasped: g.success,
             hung,
+            on_rod: most_on_rod.map_or(0, |h| h.on_rod as i64),
+            raised: most_on_rod.filter(|h| h.on_rod > 0).map_or(0.0, |h| h.raised),
         };
         let (m, p) = outcome_message(&outcome);
         out.send("outcome", m, p);
