@@ -25,3 +25,4 @@ pub use model::nodes_model_xml;
 pub use ports::{Direction, PortError, PortSpec, PortValue};
 pub use registry::{Ctx, Leaf, LeafKind, Registry};
 pub use tree::{Failure, Snapshot, Status, Tree};
+pub use xml::{MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES};

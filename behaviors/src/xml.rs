@@ -15,23 +15,46 @@ use crate::ports::{blackboard_key, Binding, PortSpec};
 use crate::registry::{is_output, Registry};
 use crate::tree::{Behaviour, NodeStatus, Progress, Slot, Tree};
 
+/// The deepest nesting of nodes a tree may have, subtrees included (the loader and the tree's
+/// tick recurse once per level: a file nested thousands deep would overflow the stack; real
+/// trees are a few tens deep).
+pub const MAX_DEPTH: usize = 128;
+/// The most nodes a tree may expand to, subtrees included (a subtree used ten times in a tree
+/// used ten times ... grows exponentially).
+pub const MAX_NODES: usize = 20_000;
+/// The largest tree file read, bytes.
+pub const MAX_FILE_BYTES: u64 = 4 << 20;
+
 /// The explicit element names, whose `ID` attribute names the node.
 const EXPLICIT: [&str; 4] = ["Action", "Condition", "Control", "Decorator"];
 
 impl<W: 'static> Tree<W> {
     /// Reads and builds the tree in `path`.
     pub fn load(path: &Path, registry: &Registry<W>) -> Result<Self, InputError> {
+        let size = std::fs::metadata(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?.len();
+        if size > MAX_FILE_BYTES {
+            return Err(InputError::new(
+                path,
+                format!("{size} bytes, more than the {MAX_FILE_BYTES} a tree file may have"),
+            ));
+        }
         let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, format!("cannot read: {e}")))?;
         Self::from_xml(&text, path, registry)
     }
 
     /// Builds the tree in `text`; `path` names it in errors.
     pub fn from_xml(text: &str, path: &Path, registry: &Registry<W>) -> Result<Self, InputError> {
+        // The XML parser recurses once per element level: measure the nesting before it runs.
+        if let Some(offset) = too_deep(text.as_bytes(), MAX_DEPTH + XML_LEVELS_ABOVE_NODES) {
+            let line = 1 + text.as_bytes()[..offset].iter().filter(|&&b| b == b'\n').count();
+            let col = 1 + offset - text[..offset].rfind('\n').map_or(0, |n| n + 1);
+            return Err(InputError::at(path, line, col, format!("nodes nested more than {MAX_DEPTH} deep")));
+        }
         let doc = Document::parse(text).map_err(|e| {
             let pos = e.pos();
             InputError::at(path, pos.row as usize, pos.col as usize, format!("malformed XML: {e}"))
         })?;
-        let mut builder = Builder { doc: &doc, path, registry, trees: HashMap::new(), types: HashMap::new() };
+        let mut builder = Builder { doc: &doc, path, registry, trees: HashMap::new(), types: HashMap::new(), depth: 0 };
         let root = doc.root_element();
         if root.tag_name().name() != "root" {
             return Err(builder.error(root, format!("the top element is <{}>, not <root>", root.tag_name().name())));
@@ -73,6 +96,62 @@ impl<W: 'static> Tree<W> {
     }
 }
 
+/// Elements above a tree's first node: `<root>` and `<BehaviorTree>`.
+const XML_LEVELS_ABOVE_NODES: usize = 2;
+
+/// The byte offset of the first element nested deeper than `limit`, by a lexical scan that
+/// skips comments, CDATA, processing instructions, declarations and quoted attribute values
+/// (so it never counts fewer levels than a parser would).
+fn too_deep(text: &[u8], limit: usize) -> Option<usize> {
+    let find = |from: usize, pat: &[u8]| {
+        text[from.min(text.len())..]
+            .windows(pat.len())
+            .position(|w| w == pat)
+            .map_or(text.len(), |p| from + p + pat.len())
+    };
+    let (mut i, mut depth) = (0, 0usize);
+    while i < text.len() {
+        if text[i] != b'<' {
+            i += 1;
+            continue;
+        }
+        let rest = &text[i..];
+        if rest.starts_with(b"<!--") {
+            i = find(i + 4, b"-->");
+        } else if rest.starts_with(b"<![CDATA[") {
+            i = find(i + 9, b"]]>");
+        } else if rest.starts_with(b"<?") {
+            i = find(i + 2, b"?>");
+        } else if rest.starts_with(b"<!") {
+            i = find(i + 2, b">");
+        } else if rest.starts_with(b"</") {
+            depth = depth.saturating_sub(1);
+            i = find(i + 2, b">");
+        } else {
+            let start = i;
+            let mut quote = None;
+            i += 1;
+            while i < text.len() {
+                match (quote, text[i]) {
+                    (Some(q), c) if c == q => quote = None,
+                    (None, b'"' | b'\'') => quote = Some(text[i]),
+                    (None, b'>') => break,
+                    _ => {}
+                }
+                i += 1;
+            }
+            if text.get(i.wrapping_sub(1)) != Some(&b'/') {
+                depth += 1;
+                if depth > limit {
+                    return Some(start);
+                }
+            }
+            i += 1;
+        }
+    }
+    None
+}
+
 /// The child elements of a node, with comments and whitespace skipped.
 pub(crate) fn elements<'a, 'i>(node: Node<'a, 'i>) -> impl Iterator<Item = Node<'a, 'i>> {
     node.children().filter(Node::is_element)
@@ -85,6 +164,8 @@ pub(crate) struct Builder<'d, 'i, W> {
     pub trees: HashMap<String, Node<'d, 'i>>,
     /// Type of every blackboard entry used so far, with the line of its first use.
     types: HashMap<(usize, String), (&'static str, usize)>,
+    /// How deep the node being built is.
+    depth: usize,
 }
 
 impl<W: 'static> Builder<'_, '_, W> {
@@ -118,7 +199,30 @@ impl<W: 'static> Builder<'_, '_, W> {
         self.node(tree, first, scope, stack)
     }
 
+    /// Builds `node` and everything under it, refusing trees deeper than [`MAX_DEPTH`] or larger
+    /// than [`MAX_NODES`] before they exhaust the stack or memory.
     fn node(
+        &mut self,
+        tree: &mut Tree<W>,
+        node: Node,
+        scope: usize,
+        stack: &mut Vec<String>,
+    ) -> Result<usize, InputError> {
+        if self.depth >= MAX_DEPTH {
+            return Err(self.error(node, format!("nodes nested more than {MAX_DEPTH} deep (subtrees included)")));
+        }
+        if tree.slots.len() >= MAX_NODES {
+            return Err(
+                self.error(node, format!("the tree expands to more than {MAX_NODES} nodes (subtrees included)"))
+            );
+        }
+        self.depth += 1;
+        let built = self.build_node(tree, node, scope, stack);
+        self.depth -= 1;
+        built
+    }
+
+    fn build_node(
         &mut self,
         tree: &mut Tree<W>,
         node: Node,
@@ -321,5 +425,23 @@ impl<W: 'static> Builder<'_, '_, W> {
         stack.pop();
         tree.slots[index].children.push(body);
         Ok(index)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::too_deep;
+
+    #[test]
+    fn nesting_is_measured_past_comments_quotes_and_self_closing_elements() {
+        let xml = br#"<?xml version="1.0"?><!-- <a><a><a> --><r><a x="/>"><b/><c y='>'></c><![CDATA[<d><d>]]></a></r>"#;
+        // r > a > c is the deepest (3): the comment, the quoted `/>` and `>`, <b/> and the CDATA
+        // add nothing.
+        assert_eq!(too_deep(xml, 3), None);
+        assert_eq!(too_deep(xml, 2).map(|o| &xml[o..o + 2]), Some(&b"<c"[..]));
+        assert_eq!(too_deep(xml, 1).map(|o| &xml[o..o + 2]), Some(&b"<a"[..]));
+        assert_eq!(too_deep(b"<r><a><b/></a></r>", 2), None);
+        assert!(too_deep(b"<r><a><b></b></a></r>", 2).is_some());
+        assert_eq!(too_deep(b"<unclosed x=\"", 0), Some(0));
     }
 }

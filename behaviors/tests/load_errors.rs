@@ -148,3 +148,28 @@ fn the_nodes_model_must_agree_with_the_registry() {
     let unknown = good.replace("<TreeNodesModel>", "<TreeNodesModel>\n<Action ID=\"Fly\"/>");
     rejects(&unknown, 4, "declares `Fly`, which is not registered");
 }
+
+#[test]
+fn hostile_sizes_are_refused_before_they_exhaust_the_stack_or_memory() {
+    // Thousands of levels deep: refused at the level past the limit, not a stack overflow.
+    let depth = 5_000;
+    let deep = wrap(&format!("{}<Move count=\"1\"/>{}", "<Sequence>\n".repeat(depth), "</Sequence>".repeat(depth)));
+    rejects(&deep, 3 + garmentflow_behaviors::MAX_DEPTH, "nested more than");
+    // Subtrees that include the next ten times each: 10^6 leaves if expanded.
+    let mut xml = String::from("<root BTCPP_format=\"4\" main_tree_to_execute=\"T0\">\n");
+    for level in 0..6 {
+        let calls = format!("<SubTree ID=\"T{}\"/>", level + 1).repeat(10);
+        xml.push_str(&format!("<BehaviorTree ID=\"T{level}\"><Sequence>{calls}</Sequence></BehaviorTree>\n"));
+    }
+    xml.push_str("<BehaviorTree ID=\"T6\"><Near what=\"x\"/></BehaviorTree>\n</root>");
+    let err = load(&xml).map(|_| ()).unwrap_err();
+    assert!(err.contains("more than 20000 nodes"), "{err}");
+    // A file too large to be a tree is refused by its size.
+    let dir = std::env::temp_dir().join(format!("garmentflow-bt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let big = dir.join("big.xml");
+    std::fs::write(&big, vec![b' '; (garmentflow_behaviors::MAX_FILE_BYTES + 1) as usize]).unwrap();
+    let err = Tree::load(&big, &registry()).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("more than") && err.contains("big.xml"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
