@@ -1,6 +1,6 @@
 //! The learned segmenter: a U-Net exported by `training/` (ONNX, with a sidecar JSON), run with
 //! ONNX Runtime through `ort`. The runtime library is loaded at run time from the PyPI
-//! `onnxruntime` wheel (`ORT_DYLIB_PATH`; `./run` sets it), never downloaded.
+//! `onnxruntime` wheel (`ORT_DYLIB_PATH`, else where `./run setup` unpacks it), never downloaded.
 //!
 //! Preprocessing is the training's, number for number (`training/garmentflow_train/preprocess.py`):
 //! metres = raw × scale; `(far − d) / (far − near)` clipped to [0, 1], no data 0, computed in f64
@@ -87,14 +87,37 @@ pub fn preprocess(depth: &DepthImage, cfg: &ModelConfig) -> Vec<f32> {
     out
 }
 
-/// Finds the ONNX Runtime library: `ORT_DYLIB_PATH`.
+/// The ONNX Runtime release the `ort` crate is built against (the PyPI wheel `./run setup`
+/// unpacks, pinned in training/requirements.lock).
+pub const ONNX_RUNTIME_VERSION: &str = "1.31.1";
+
+/// Finds the ONNX Runtime library: `ORT_DYLIB_PATH` if set, else where `./run setup` puts it
+/// (`$GARMENTFLOW_ORT`, default `~/.cache/garmentflow/onnxruntime-1.31.1/`), so that a learned
+/// model works from a shell with nothing exported.
 pub fn library_path() -> Result<PathBuf, String> {
-    match std::env::var_os("ORT_DYLIB_PATH") {
-        Some(p) if Path::new(&p).is_file() => Ok(PathBuf::from(p)),
-        Some(p) => Err(format!("ORT_DYLIB_PATH={} is not a file", Path::new(&p).display())),
-        None => Err("ORT_DYLIB_PATH is not set: point it at libonnxruntime.so.1.31.1 from the PyPI onnxruntime \
-                     wheel (./run does this)"
-            .into()),
+    let file = format!("libonnxruntime.so.{ONNX_RUNTIME_VERSION}");
+    if let Some(p) = std::env::var_os("ORT_DYLIB_PATH") {
+        let p = PathBuf::from(p);
+        return if p.is_file() { Ok(p) } else { Err(format!("ORT_DYLIB_PATH={} is not a file", p.display())) };
+    }
+    let folder = match std::env::var_os("GARMENTFLOW_ORT") {
+        Some(dir) => PathBuf::from(dir),
+        None => match std::env::var_os("HOME") {
+            Some(home) => {
+                Path::new(&home).join(".cache/garmentflow").join(format!("onnxruntime-{ONNX_RUNTIME_VERSION}"))
+            }
+            None => PathBuf::from(format!("onnxruntime-{ONNX_RUNTIME_VERSION}")),
+        },
+    };
+    let lib = folder.join(&file);
+    if lib.is_file() {
+        Ok(lib)
+    } else {
+        Err(format!(
+            "ONNX Runtime not found: {} does not exist and ORT_DYLIB_PATH is not set; run `./run setup` \
+             (it unpacks {file} from the PyPI onnxruntime wheel there) or point ORT_DYLIB_PATH at that file",
+            lib.display()
+        ))
     }
 }
 
@@ -235,5 +258,22 @@ mod tests {
         assert_eq!(nearest_indices(480, 240)[..3], [1, 3, 5]);
         assert_eq!(nearest_indices(4, 8), [0, 0, 1, 1, 2, 2, 3, 3]);
         assert_eq!(nearest_indices(5, 5), [0, 1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn the_library_is_found_where_setup_puts_it_without_a_variable() {
+        // One test changes the environment (nextest runs each test in its own process).
+        let dir = std::env::temp_dir().join(format!("garmentflow-ort-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::env::remove_var("ORT_DYLIB_PATH");
+        std::env::set_var("GARMENTFLOW_ORT", &dir);
+        let missing = library_path().unwrap_err();
+        assert!(missing.contains("./run setup") && missing.contains(&dir.display().to_string()), "{missing}");
+        let lib = dir.join(format!("libonnxruntime.so.{ONNX_RUNTIME_VERSION}"));
+        std::fs::write(&lib, b"").unwrap();
+        assert_eq!(library_path().unwrap(), lib);
+        std::env::set_var("ORT_DYLIB_PATH", dir.join("nothing-here"));
+        assert!(library_path().unwrap_err().contains("ORT_DYLIB_PATH="), "a set variable wins, and is checked");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
