@@ -28,7 +28,7 @@ impl Peer {
         let mut child = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
             .args(args)
             .current_dir(repo())
-            .stdin(Stdio::piped())
+            .stdin(Stdio::null()) // the peer serves on whatever its standard input
             .stdout(Stdio::piped())
             .spawn()
             .unwrap();
@@ -51,7 +51,7 @@ impl Peer {
 
 impl Drop for Peer {
     fn drop(&mut self) {
-        drop(self.child.stdin.take()); // closing stdin ends the peer
+        let _ = self.child.kill(); // a peer serves until killed
         let _ = self.child.wait();
     }
 }

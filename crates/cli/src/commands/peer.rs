@@ -1,8 +1,9 @@
 //! `garmentflow peer`: the protocol peers as processes, to run the robot and gripper nodes (or
 //! any RTDE / serial client) without hardware. They print where to connect, then serve until
-//! killed or until their standard input closes.
+//! killed (Ctrl-C, SIGTERM), whatever their standard input: `garmentflow peer ur &` from a
+//! script keeps serving.
 
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -21,13 +22,14 @@ pub struct PeerArgs {
 #[derive(Subcommand)]
 enum Peer {
     /// A UR controller on loopback: URScript and RTDE (protocol 2) ports. Prints
-    /// `script <addr>` and `rtde <addr>`.
+    /// `script <addr>` and `rtde <addr>`, then serves until killed (Ctrl-C).
     Ur {
         /// Start the arm at this configuration's home joints (and use its arm model).
         #[arg(long, default_value = "config/executive.yaml")]
         executive: PathBuf,
     },
-    /// Gripper firmware on a pseudo-terminal. Prints `device <path>`.
+    /// Gripper firmware on a pseudo-terminal. Prints `device <path>`, then serves until killed
+    /// (Ctrl-C).
     Gripper {
         /// Width of the object between the fingers (metres); closing stalls there.
         #[arg(long)]
@@ -35,12 +37,12 @@ enum Peer {
     },
 }
 
-fn serve_until_stdin_closes() {
+fn serve_until_killed() {
     let _ = std::io::stdout().flush();
-    for line in std::io::stdin().lock().lines() {
-        if line.is_err() {
-            break;
-        }
+    eprintln!("serving until killed (Ctrl-C)");
+    // The peer answers on its own threads; this one only keeps the process alive.
+    loop {
+        std::thread::park();
     }
 }
 
@@ -51,13 +53,13 @@ pub fn run(args: &PeerArgs) -> ExitCode {
             let peer = UrPeer::start(c.model, c.home).map_err(|e| format!("cannot listen: {e}"))?;
             println!("script {}", peer.script_addr);
             println!("rtde {}", peer.rtde_addr);
-            serve_until_stdin_closes();
+            serve_until_killed();
             Ok(())
         }),
         Peer::Gripper { object_width } => {
             GripperPeer::start(*object_width).map_err(|e| format!("cannot open a pseudo-terminal: {e}")).map(|peer| {
                 println!("device {}", peer.device.display());
-                serve_until_stdin_closes();
+                serve_until_killed();
             })
         }
     };
