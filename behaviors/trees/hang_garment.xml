@@ -30,11 +30,14 @@
               <SubTree ID="Hang" _autoremap="true"/>
               <SubTree ID="CheckHanging" _autoremap="true"/>
             </Sequence>
+            <!-- A failure on the way (the fingers read empty over the rod, a refused move) may
+                 still have left the garment on the peg: look there before the table. -->
+            <Sequence name="OnThePegAfterAll">
+              <SubTree ID="Recover" _autoremap="true"/>
+              <SubTree ID="CheckHanging" _autoremap="true"/>
+            </Sequence>
             <ForceFailure name="LookAgain">
-              <Sequence>
-                <SetBlackboard name="AfterAFall" value="not found after falling" output_key="not_grasped"/>
-                <SubTree ID="Recover" _autoremap="true"/>
-              </Sequence>
+              <SetBlackboard name="AfterAFall" value="not found after falling" output_key="not_grasped"/>
             </ForceFailure>
           </Fallback>
         </Sequence>

@@ -3,6 +3,7 @@
 //! so that one binary is linked instead of one per node.
 
 mod commands;
+mod progress;
 
 use std::process::ExitCode;
 

@@ -81,4 +81,20 @@ mod tests {
         assert!(e.contains("hang_check.yaml") && e.contains(&format!(":{below}")) && e.contains("table"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    #[test]
+    fn the_shipped_volume_tells_the_recorded_hanging_frame_from_the_fallen_one() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let volume = hang_volume_from_file(&root.join("config/hang_check.yaml")).unwrap();
+        let camera = garmentflow_types::CameraModel::from_yaml_file(&root.join("config/peg_camera.yaml")).unwrap();
+        let reading = |name: &str| {
+            let mut raw = vec![0u16; (camera.width * camera.height) as usize];
+            let path = root.join("operators/hang-check/tests/data").join(name);
+            garmentflow_types::png_io::read_gray16_into(&path, camera.width, camera.height, &mut raw).unwrap();
+            let depth = garmentflow_types::DepthImage::new(camera.width, camera.height, raw).unwrap();
+            garmentflow_hang_check::check(&depth, &camera, &volume).unwrap()
+        };
+        let (on, off) = (reading("hanging.png"), reading("fallen.png"));
+        assert!(on.hanging && !off.hanging, "on the peg {on:?}, slid off {off:?}");
+    }
 }

@@ -73,11 +73,10 @@ pub struct CellRun {
 impl CellRun {
     /// One line about the run.
     pub fn summary(&self) -> String {
-        let caught =
-            format!("grasped, caught on the rod but {:.0}% of it on the table at the end", 100.0 * (1.0 - self.raised));
+        let caught = format!("caught on the rod but {:.0}% of it on the table at the end", 100.0 * (1.0 - self.raised));
         let verdict = match (self.hung, self.grasped) {
             (true, _) => "hangs on the peg",
-            (false, true) if self.on_rod > 0 => caught.as_str(),
+            (false, _) if self.on_rod > 0 => caught.as_str(),
             (false, true) => "grasped, not on the peg at the end",
             (false, false) => "never grasped",
         };

@@ -91,34 +91,50 @@ impl HangVolume {
 
     /// Whether a base-frame point is cloth in the volume: inside it and clear of the bars.
     pub fn holds_cloth(&self, p: &Point3) -> bool {
-        let axis = self.rod_end - self.rod_start;
+        RodFrame::of(self).holds_cloth(self, p)
+    }
+}
+
+/// The rod's axis, length and across direction, worked out once per frame rather than per pixel.
+struct RodFrame {
+    along_unit: Vector3<f64>,
+    length: f64,
+    across_unit: Option<Vector3<f64>>,
+    bar: f64,
+}
+
+impl RodFrame {
+    fn of(v: &HangVolume) -> Self {
+        let axis = v.rod_end - v.rod_start;
         let length = axis.norm();
         let along_unit = axis / length;
-        let d = p - self.rod_start;
-        let along = d.dot(&along_unit);
-        if along < -self.beyond_ends || along > length + self.beyond_ends {
+        // Horizontal, perpendicular to the rod (none for a vertical rod: every offset is 0).
+        let across_unit = Vector3::z().cross(&along_unit).try_normalize(1e-9);
+        Self { along_unit, length, across_unit, bar: v.radius * std::f64::consts::SQRT_2 + v.bar_clearance }
+    }
+
+    fn holds_cloth(&self, v: &HangVolume, p: &Point3) -> bool {
+        let d = p - v.rod_start;
+        let along = d.dot(&self.along_unit);
+        if along < -v.beyond_ends || along > self.length + v.beyond_ends {
             return false;
         }
-        let up = Vector3::z();
         let height = d.z;
-        if height < -self.below || height > self.above {
+        if height < -v.below || height > v.above {
             return false;
         }
-        // Horizontal offset across the rod (perpendicular to it and to the vertical).
-        let across_unit = up.cross(&along_unit);
-        let across = if across_unit.norm() > 1e-9 { d.dot(&across_unit.normalize()) } else { 0.0 };
-        if across < self.across[0] || across > self.across[1] {
+        let across = self.across_unit.map_or(0.0, |a| d.dot(&a));
+        if across < v.across[0] || across > v.across[1] {
             return false;
         }
-        let bar = self.radius * std::f64::consts::SQRT_2 + self.bar_clearance;
         // The rod: distance from its axis (within its length).
-        let radial = (d - along_unit * along.clamp(0.0, length)).norm();
-        if radial <= bar {
+        let radial = (d - self.along_unit * along.clamp(0.0, self.length)).norm();
+        if radial <= self.bar {
             return false;
         }
         // The post: a vertical bar down from the rod's start.
         let horizontal_to_post = Vector3::new(d.x, d.y, 0.0).norm();
-        !(horizontal_to_post <= bar && height <= 0.0)
+        !(horizontal_to_post <= self.bar && height <= 0.0)
     }
 }
 
@@ -169,12 +185,13 @@ pub fn check(depth: &DepthImage<'_>, camera: &CameraModel, volume: &HangVolume) 
     }
     volume.validate()?;
     let mut cloth_points = 0;
+    let rod = RodFrame::of(volume);
     if let Some((u0, v0, u1, v1)) = volume.pixel_bounds(camera) {
         for v in v0..=v1 {
             let row = &depth.data[v as usize * depth.width as usize..][..depth.width as usize];
             for u in u0..=u1 {
                 if let Some(p) = camera.deproject(u, v, row[u as usize]) {
-                    if volume.holds_cloth(&camera.extrinsics.transform_point(&p)) {
+                    if rod.holds_cloth(volume, &camera.extrinsics.transform_point(&p)) {
                         cloth_points += 1;
                     }
                 }

@@ -22,28 +22,22 @@ fn depth(name: &str) -> DepthImage<'static> {
     DepthImage::new(424, 240, raw).unwrap()
 }
 
-/// The shipped volume (config/hang_check.yaml's numbers over config/peg.yaml, table at z 0).
+/// The volume the frames are checked with: config/peg.yaml's rod (table at z 0) and numbers as in the
+/// shipped config/hang_check.yaml, stated here (the file itself is read, and checked on these
+/// frames, by garmentflow-config's tests).
 fn shipped_volume() -> HangVolume {
     let peg = Peg::from_yaml_file(&config("peg.yaml")).unwrap();
     let (a, b) = peg.rod(0.0);
-    let text = std::fs::read_to_string(config("hang_check.yaml")).unwrap();
-    let value = |key: &str| -> String {
-        let line = text.lines().find(|l| l.starts_with(&format!("{key}:"))).unwrap();
-        line[key.len() + 1..].split('#').next().unwrap().trim().to_string()
-    };
-    let number = |key: &str| -> f64 { value(key).parse().unwrap() };
-    let across: Vec<f64> =
-        value("across").trim_matches(['[', ']']).split(',').map(|x| x.trim().parse().unwrap()).collect();
     HangVolume {
         rod_start: Point3::from(a),
         rod_end: Point3::from(b),
         radius: peg.radius,
-        bar_clearance: number("bar_clearance"),
-        across: [across[0], across[1]],
-        below: number("below"),
-        above: number("above"),
-        beyond_ends: number("beyond_ends"),
-        min_points: number("min_points") as usize,
+        bar_clearance: 0.01,
+        across: [-0.15, 0.15],
+        below: 0.30,
+        above: 0.08,
+        beyond_ends: 0.05,
+        min_points: 100,
     }
 }
 

@@ -12,6 +12,8 @@ use garmentflow_nodes::recording::read_recording;
 use garmentflow_nodes::runtime::Payload;
 use garmentflow_types::InputError;
 
+use crate::progress::Progress;
+
 /// Arguments of `garmentflow label`.
 #[derive(Args)]
 pub struct LabelArgs {
@@ -109,7 +111,16 @@ fn run_inner(args: &LabelArgs) -> Result<(), InputError> {
         seed: args.seed,
         min_pixels: args.min_pixels,
     };
-    let m = label(frames.into_iter().map(|f| f()), &args.output, &options)?;
+    let progress = Progress::new(frames.len() as u64, "frames");
+    let m = label(
+        frames.into_iter().map(|f| {
+            progress.inc();
+            f()
+        }),
+        &args.output,
+        &options,
+    )?;
+    progress.finish();
     println!(
         "{}: {} samples (train {}, val {}, test {}), {} frames without a region left out",
         args.output.join("manifest.json").display(),

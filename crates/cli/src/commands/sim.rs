@@ -18,6 +18,8 @@ use garmentflow_types::InputError;
 use garmentflow_bench::workers::in_parallel;
 use garmentflow_nodes::cellrun::{run_cell, CellPlan};
 
+use crate::progress::Progress;
+
 /// Arguments of `garmentflow sim`.
 #[derive(Args)]
 pub struct SimArgs {
@@ -251,23 +253,32 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
                     items.extend((0..*seeds).map(|k| (spec.name.clone(), s.clone(), first_seed.saturating_add(k))));
                 }
             }
+            let progress = Progress::new(items.len() as u64, "scenes");
             let written = in_parallel(&items, *jobs, |(garment, scenario, seed)| -> Result<(), Failure> {
                 let cell = Scenario::named(scenario, *seed, Some(garment))?.build(&layout)?;
                 let frame = render(&cell, &mut Rng::new(*seed));
-                write_frame(&output.join(garment), &format!("{scenario}_{seed}"), &frame)
+                let written = write_frame(&output.join(garment), &format!("{scenario}_{seed}"), &frame);
+                progress.inc();
+                written
             });
+            progress.finish();
             written.into_iter().collect::<Result<Vec<()>, _>>()?;
             println!("{} scenes in {}", items.len(), output.display());
         }
         SimCommand::Record { output, garments, frames, fps, seed } => {
             let specs = garment_specs(garments)?;
             copy_camera(&layout, output)?;
+            let progress = Progress::new((specs.len() * *frames) as u64, "frames");
             for (i, spec) in specs.iter().enumerate() {
                 let dir = output.join(&spec.name);
                 let plan = RecordPlan { frames: *frames, fps: *fps, seed: seed.wrapping_add(i as u64) };
-                record_garment(&layout, spec, plan, |k, frame| write_frame(&dir, &format!("{k:06}"), frame))?;
-                println!("{}: {frames} frames in {}", spec.name, dir.display());
+                record_garment(&layout, spec, plan, |k, frame| {
+                    progress.inc();
+                    write_frame(&dir, &format!("{k:06}"), frame)
+                })?;
+                progress.println(&format!("{}: {frames} frames in {}", spec.name, dir.display()));
             }
+            progress.finish();
         }
     }
     Ok(())

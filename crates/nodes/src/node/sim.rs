@@ -24,7 +24,9 @@ use garmentflow_motion::{Envelope, Joints};
 use garmentflow_sim::render::{rasterise, scene_triangles, sensor_depth_into};
 use garmentflow_types::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
+use garmentflow_sim::world::DepthNoise;
 use garmentflow_sim::{CellLayout, SimCell};
+use garmentflow_types::CameraModel;
 
 use crate::arm::{Arm, ArmGate};
 use crate::message::cell::{
@@ -256,12 +258,7 @@ impl SimStage {
         let (metric, _) = rasterise(&peg.camera, &scene_triangles(&self.cell));
         let stamp = (self.cell.time() * 1e9) as i64;
         let meta = depth_metadata(&peg.camera, &format!("peg{:06}", self.peg_frames), stamp);
-        let noise = &mut self.peg_noise;
-        let sent = out.send_frame::<u16, Infallible>("peg_depth", meta, metric.len(), |raw| {
-            sensor_depth_into(&peg.camera, &layout.noise, &metric, noise, raw);
-            Ok(())
-        });
-        let Ok(()) = sent;
+        send_noisy_depth(out, "peg_depth", &peg.camera, &layout.noise, &metric, &mut self.peg_noise, meta);
         self.peg_frames += 1;
     }
 
@@ -275,12 +272,7 @@ impl SimStage {
         let mut m = meta.clone();
         m.insert(ENCODING.into(), Parameter::String("rgb8".into()));
         out.send("image", m, Payload::U8(rgb));
-        let noise = &mut self.noise;
-        let sent = out.send_frame::<u16, Infallible>("depth", meta, metric.len(), |raw| {
-            sensor_depth_into(&layout.camera, &layout.noise, &metric, noise, raw);
-            Ok(())
-        });
-        let Ok(()) = sent;
+        send_noisy_depth(out, "depth", &layout.camera, &layout.noise, &metric, &mut self.noise, meta);
         self.frames += 1;
         // What the physics says happened, for logs and benchmarks (never read by the tree).
         let g = self.cell.grasp_outcome(self.lift_height);
@@ -375,4 +367,22 @@ fn describe_motion(m: &MotionCommand) -> String {
         steps.iter().sum::<f64>(),
         m.waypoints.last().unwrap_or(&[0.0; 6]),
     )
+}
+
+/// Sends `metric` depth on `output` with the sensor's noise, written straight into the frame's
+/// buffer (no copy of the frame).
+fn send_noisy_depth(
+    out: &mut Outbox,
+    output: &str,
+    camera: &CameraModel,
+    noise: &DepthNoise,
+    metric: &[f64],
+    rng: &mut Rng,
+    meta: MetadataParameters,
+) {
+    let sent = out.send_frame::<u16, Infallible>(output, meta, metric.len(), |raw| {
+        sensor_depth_into(camera, noise, metric, rng, raw);
+        Ok(())
+    });
+    let Ok(()) = sent;
 }
