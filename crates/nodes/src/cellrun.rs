@@ -62,6 +62,8 @@ pub struct CellRun {
     pub on_rod: i64,
     /// At the end, the fraction of that garment off the table (resting on the peg needs half).
     pub raised: f64,
+    /// At the end, the fingers still hold garment vertices.
+    pub held: bool,
     /// The hang check's last word (None: it sent nothing, or is not in the dataflow).
     pub seen_hanging: Option<bool>,
     /// Simulated time the tree succeeded or failed at, seconds (None: the time ran out first).
@@ -76,7 +78,7 @@ impl CellRun {
         let caught = format!("caught on the rod but {:.0}% of it on the table at the end", 100.0 * (1.0 - self.raised));
         let verdict = match (self.hung, self.grasped) {
             (true, _) => "hangs on the peg",
-            (false, _) if self.on_rod > 0 => caught.as_str(),
+            (false, _) if self.on_rod > 0 && !self.held => caught.as_str(),
             (false, true) => "grasped, not on the peg at the end",
             (false, false) => "never grasped",
         };
@@ -120,6 +122,7 @@ impl CellRun {
                 self.hung = outcome.hung;
                 self.on_rod = outcome.on_rod;
                 self.raised = outcome.raised;
+                self.held = outcome.held_vertices > 0;
             }
             _ => {}
         }
