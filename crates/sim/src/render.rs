@@ -279,14 +279,7 @@ pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec
         for v in v0..=v1 {
             let Some((first, last)) = row_span(&edges, area, v as f64, u0, u1) else { continue };
             for u in first..=last {
-                let (x, y) = (u as f64, v as f64);
-                let b0 = ((s[1].0 - x) * (s[2].1 - y) - (s[2].0 - x) * (s[1].1 - y)) / area;
-                let b1 = ((s[2].0 - x) * (s[0].1 - y) - (s[0].0 - x) * (s[2].1 - y)) / area;
-                let b2 = 1.0 - b0 - b1;
-                if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
-                    continue;
-                }
-                let z = 1.0 / (b0 * inv_z[0] + b1 * inv_z[1] + b2 * inv_z[2]);
+                let Some(z) = depth_at(&s, &inv_z, area, u as f64, v as f64) else { continue };
                 let k = v * w + u;
                 if z - tri.bias < order[k] {
                     order[k] = z - tri.bias;
@@ -302,6 +295,19 @@ pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec
         }
     }
     (depth, rgb)
+}
+
+/// The depth at pixel `(x, y)` of the triangle with screen corners `s`, inverse depths `inv_z`
+/// and signed screen area `area` (perspective-correct), or `None` outside it.
+#[inline]
+fn depth_at(s: &[(f64, f64); 3], inv_z: &[f64; 3], area: f64, x: f64, y: f64) -> Option<f64> {
+    let b0 = ((s[1].0 - x) * (s[2].1 - y) - (s[2].0 - x) * (s[1].1 - y)) / area;
+    let b1 = ((s[2].0 - x) * (s[0].1 - y) - (s[0].0 - x) * (s[2].1 - y)) / area;
+    let b2 = 1.0 - b0 - b1;
+    if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
+        return None;
+    }
+    Some(1.0 / (b0 * inv_z[0] + b1 * inv_z[1] + b2 * inv_z[2]))
 }
 
 /// The columns of row `y` that may lie inside the triangle whose edges are `edges` (signed
@@ -383,7 +389,8 @@ mod tests {
     use super::*;
     use garmentflow_types::CameraModel;
 
-    /// Every pixel of the bounding box tested: what the row spans must reproduce exactly.
+    /// Every pixel of the image tested with the same per-pixel rule: what the row spans must
+    /// reproduce exactly.
     fn rasterise_every_pixel(camera: &CameraModel, triangles: &[Triangle]) -> Vec<f64> {
         let (w, h) = (camera.width as usize, camera.height as usize);
         let mut depth = vec![0.0; w * h];
@@ -402,14 +409,7 @@ mod tests {
             }
             for v in 0..h {
                 for u in 0..w {
-                    let (x, y) = (u as f64, v as f64);
-                    let b0 = ((s[1].0 - x) * (s[2].1 - y) - (s[2].0 - x) * (s[1].1 - y)) / area;
-                    let b1 = ((s[2].0 - x) * (s[0].1 - y) - (s[0].0 - x) * (s[2].1 - y)) / area;
-                    let b2 = 1.0 - b0 - b1;
-                    if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
-                        continue;
-                    }
-                    let z = 1.0 / (b0 * inv_z[0] + b1 * inv_z[1] + b2 * inv_z[2]);
+                    let Some(z) = depth_at(&s, &inv_z, area, u as f64, v as f64) else { continue };
                     let k = v * w + u;
                     if z - tri.bias < order[k] {
                         order[k] = z - tri.bias;
