@@ -20,6 +20,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("garmentflow-motion", 1),
     ("garmentflow-behaviors", 1),
     ("garmentflow-viz", 1),
+    ("garmentflow-recording", 1),
     ("garmentflow-segmenter", 2),
     ("garmentflow-drivers", 2),
     ("garmentflow-executive", 2),

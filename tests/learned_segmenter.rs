@@ -214,10 +214,17 @@ fn a_missing_or_bad_sidecar_is_named() {
     let model = dir.join("m.onnx");
     std::fs::write(&model, b"not a model").unwrap();
     let err = OnnxSegmenter::open(&model, 1).map(|_| ()).unwrap_err().to_string();
-    assert!(err.contains("m.json: cannot read the model's sidecar"), "{err}");
+    assert!(err.contains("m.json: cannot read file"), "{err}");
     std::fs::write(dir.join("m.json"), "{\"format\": \"x\"}").unwrap();
     let err = OnnxSegmenter::open(&model, 1).map(|_| ()).unwrap_err().to_string();
     assert!(err.contains("m.json:1:") && err.contains("bad sidecar"), "{err}");
+    // A sidecar may not make the segmenter allocate an input tensor of any size it claims.
+    let huge = r#"{"format": "garmentflow-segmenter/1", "input": {"height": 100000, "width": 100000, "channels": 3},
+        "depth": {"scale": 0.001, "near": 0.3, "far": 1.5}, "threshold": 0.5, "encoder": "e",
+        "input_name": "depth", "output_name": "logits", "training_data_sha256": ""}"#;
+    std::fs::write(dir.join("m.json"), huge).unwrap();
+    let err = OnnxSegmenter::open(&model, 1).map(|_| ()).unwrap_err().to_string();
+    assert!(err.contains("m.json") && err.contains("input 3x100000x100000 is outside 1..=4096"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

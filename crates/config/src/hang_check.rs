@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use garmentflow_hang_check::HangVolume;
 use garmentflow_motion::Envelope;
-use garmentflow_types::config_file::read_yaml;
+use garmentflow_types::config_file::{parse_yaml_text, read_text};
 use garmentflow_types::{InputError, Peg, Point3};
 use serde::Deserialize;
 
@@ -25,7 +25,12 @@ struct RawHangCheck {
 
 /// Reads `config/hang_check.yaml` and the files it names into the volume the check looks in.
 pub fn hang_volume_from_file(path: &Path) -> Result<HangVolume, InputError> {
-    let (raw, text): (RawHangCheck, _) = read_yaml(path)?;
+    hang_volume_from_yaml_str(&read_text(path)?, path)
+}
+
+/// Parses hang-check YAML read from `path` (the files it names relative to its folder).
+pub fn hang_volume_from_yaml_str(text: &str, path: &Path) -> Result<HangVolume, InputError> {
+    let (raw, text): (RawHangCheck, _) = parse_yaml_text(text, path)?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let peg = Peg::from_yaml_file(&dir.join(&raw.peg))?;
     let envelope = Envelope::from_yaml_file(&dir.join(&raw.safety))?;

@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use garmentflow_drivers::{GripperConfig, UrConfig};
 use garmentflow_motion::Envelope;
-use garmentflow_types::config_file::read_yaml;
+use garmentflow_types::config_file::{parse_yaml_text, read_text};
 use garmentflow_types::InputError;
 use serde::Deserialize;
 
@@ -51,7 +51,12 @@ struct RawGripper {
 impl RobotSettings {
     /// Reads `config/robot.yaml`; `safety` is relative to the file's folder.
     pub fn from_file(path: &Path) -> Result<Self, InputError> {
-        let (raw, text): (RawRobot, _) = read_yaml(path)?;
+        Self::from_yaml_str(&read_text(path)?, path)
+    }
+
+    /// Parses robot YAML read from `path` (`safety` relative to its folder).
+    pub fn from_yaml_str(text: &str, path: &Path) -> Result<Self, InputError> {
+        let (raw, text): (RawRobot, _) = parse_yaml_text(text, path)?;
         let err = |key: &str, msg: String| text.error(key, msg);
         if !(raw.frequency > 0.0 && raw.frequency <= 500.0) {
             return Err(err("frequency", format!("frequency must be in (0, 500] Hz, not {}", raw.frequency)));
@@ -87,7 +92,12 @@ impl RobotSettings {
 
 /// Reads `config/gripper.yaml`.
 pub fn gripper_from_file(path: &Path) -> Result<GripperConfig, InputError> {
-    let (raw, text): (RawGripper, _) = read_yaml(path)?;
+    gripper_from_yaml_str(&read_text(path)?, path)
+}
+
+/// Parses gripper YAML read from `path`.
+pub fn gripper_from_yaml_str(text: &str, path: &Path) -> Result<GripperConfig, InputError> {
+    let (raw, text): (RawGripper, _) = parse_yaml_text(text, path)?;
     if raw.timeout_ms == 0 {
         return Err(text.error("timeout_ms", "timeout_ms must be positive"));
     }

@@ -5,6 +5,7 @@
 //! are strict: an unknown key, a wrong type or an out-of-range value is an error that names the
 //! file and the line.
 
+pub mod dataflow;
 pub mod hang_check;
 pub mod hardware;
 pub mod segmenter;

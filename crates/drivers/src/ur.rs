@@ -100,6 +100,12 @@ impl UrState {
         }
     }
 
+    /// The state in a data package's values (after its recipe id), decoded with the recipe's
+    /// `types`.
+    pub fn from_data(types: &[DataType], bytes: &[u8]) -> Result<Self, String> {
+        Self::from_values(&decode(types, bytes)?)
+    }
+
     fn from_values(v: &[Value]) -> Result<Self, String> {
         let scalar = |i: usize| match v.get(i) {
             Some(Value::Scalar(x)) => Ok(*x),
@@ -154,6 +160,24 @@ fn connect(host: &str, port: u16, timeout: Duration) -> Result<TcpStream, Driver
     Ok(s)
 }
 
+/// The recipe id and the types of [`OUTPUTS`] from the controller's reply to `SETUP_OUTPUTS`
+/// (u8 id, then the types' names, comma-separated); refused unless it matches the request.
+pub fn recipe_from_reply(reply: &[u8]) -> Result<(u8, Vec<DataType>), DriverError> {
+    let (&recipe, names) = reply.split_first().ok_or_else(|| DriverError::Protocol("empty recipe reply".into()))?;
+    let names = String::from_utf8_lossy(names);
+    let mut types = Vec::new();
+    for (variable, name) in OUTPUTS.iter().zip(names.split(',')) {
+        match DataType::from_name(name) {
+            Some(t) => types.push(t),
+            None => return Err(DriverError::Protocol(format!("RTDE output `{variable}`: {name}"))),
+        }
+    }
+    if types.len() != OUTPUTS.len() || recipe == 0 {
+        return Err(DriverError::Protocol(format!("recipe reply `{names}` (id {recipe}) does not match the request")));
+    }
+    Ok((recipe, types))
+}
+
 /// Sends a request and reads packages until the reply of the same type (text messages in
 /// between are kept).
 fn request(
@@ -196,20 +220,7 @@ impl UrDriver {
         let mut setup = config.frequency.to_be_bytes().to_vec();
         setup.extend_from_slice(OUTPUTS.join(",").as_bytes());
         let reply = request(&mut rtde, kind::SETUP_OUTPUTS, &setup, &mut messages)?;
-        let (&recipe, names) = reply.split_first().ok_or_else(|| DriverError::Protocol("empty recipe reply".into()))?;
-        let names = String::from_utf8_lossy(names);
-        let mut types = Vec::new();
-        for (variable, name) in OUTPUTS.iter().zip(names.split(',')) {
-            match DataType::from_name(name) {
-                Some(t) => types.push(t),
-                None => return Err(DriverError::Protocol(format!("RTDE output `{variable}`: {name}"))),
-            }
-        }
-        if types.len() != OUTPUTS.len() || recipe == 0 {
-            return Err(DriverError::Protocol(format!(
-                "recipe reply `{names}` (id {recipe}) does not match the request"
-            )));
-        }
+        let (recipe, types) = recipe_from_reply(&reply)?;
         if request(&mut rtde, kind::START, &[], &mut messages)?.first() != Some(&1) {
             return Err(DriverError::Protocol("the controller refused to start the RTDE stream".into()));
         }
@@ -294,7 +305,7 @@ fn read_stream(mut rtde: TcpStream, recipe: u8, types: Vec<DataType>, shared: Ar
         let Ok(mut s) = shared.lock() else { return };
         match result {
             Ok(p) if p.kind == kind::DATA_PACKAGE && p.payload.first() == Some(&recipe) => {
-                match decode(&types, &p.payload[1..]).and_then(|v| UrState::from_values(&v)) {
+                match UrState::from_data(&types, &p.payload[1..]) {
                     Ok(state) => s.latest = Some((state, Instant::now())),
                     Err(e) => {
                         s.error = Some(DriverError::Protocol(e));

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use garmentflow_motion::ur::pose_from_ur;
 use garmentflow_motion::{Envelope, Joints, UrModel};
-use garmentflow_types::config_file::read_yaml;
+use garmentflow_types::config_file::{parse_yaml_text, read_text};
 use garmentflow_types::InputError;
 use nalgebra::Isometry3;
 use serde::Deserialize;
@@ -157,7 +157,12 @@ struct RawPerception {
 impl ExecutiveConfig {
     /// Reads the file; `tree` and `safety` are relative to the file's folder.
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let (raw, text): (Raw, _) = read_yaml(path)?;
+        Self::from_yaml_str(&read_text(path)?, path)
+    }
+
+    /// Parses executive YAML read from `path` (the files it names are relative to `path`'s folder).
+    pub fn from_yaml_str(text: &str, path: &Path) -> Result<Self, InputError> {
+        let (raw, text): (Raw, _) = parse_yaml_text(text, path)?;
         let err = |key: &str, msg: String| text.error(key, msg);
         let positive = [
             ("tick_hz", raw.tick_hz),

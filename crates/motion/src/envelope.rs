@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use garmentflow_types::config_file::read_yaml;
+use garmentflow_types::config_file::{parse_yaml_text, read_text};
 use garmentflow_types::InputError;
 use nalgebra::{Isometry3, Matrix4, Vector3};
 use serde::Deserialize;
@@ -121,7 +121,12 @@ struct RawBox {
 impl Envelope {
     /// Reads the envelope from YAML (`config/safety.yaml`); errors name the file and line.
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let (raw, text): (RawEnvelope, _) = read_yaml(path)?;
+        Self::from_yaml_str(&read_text(path)?, path)
+    }
+
+    /// Parses envelope YAML read from `path`, with the same checks.
+    pub fn from_yaml_str(text: &str, path: &Path) -> Result<Self, InputError> {
+        let (raw, text): (RawEnvelope, _) = parse_yaml_text(text, path)?;
         let err = |key: &str, msg: &str| text.error(key, msg);
         let arm = match raw.arm.as_str() {
             "ur5" => UrModel::UR5,

@@ -17,7 +17,9 @@ pub mod runtime;
 
 pub mod args;
 pub mod arm;
-pub mod dataflow;
+/// Dataflow files are read below the runtime (pure parsing, fuzzed without dora); re-exported here
+/// where lockstep and the checks always found them.
+pub use garmentflow_config::dataflow;
 pub mod join;
 pub mod latency;
 pub mod link;

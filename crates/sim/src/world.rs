@@ -11,7 +11,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use garmentflow_motion::Envelope;
-use garmentflow_types::config_file::read_yaml;
+use garmentflow_types::config_file::{parse_yaml_text, read_text};
 pub use garmentflow_types::Peg;
 use garmentflow_types::{CameraModel, InputError};
 use serde::Deserialize;
@@ -167,7 +167,12 @@ struct RawLayout {
 impl CellLayout {
     /// Reads `config/sim.yaml` (and the camera file it names, relative to it).
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let (mut raw, text): (RawLayout, _) = read_yaml(path)?;
+        Self::from_yaml_str(&read_text(path)?, path)
+    }
+
+    /// Parses layout YAML read from `path` (the files it names are relative to `path`'s folder).
+    pub fn from_yaml_str(text: &str, path: &Path) -> Result<Self, InputError> {
+        let (mut raw, text): (RawLayout, _) = parse_yaml_text(text, path)?;
         let err = |key: &str, msg: String| text.error(key, msg);
         let dir = path.parent().unwrap_or(Path::new("."));
         let camera_path = dir.join(&raw.camera);

@@ -32,14 +32,27 @@ impl ConfigText<'_> {
 
 /// Reads `path` (refusing files over [`MAX_CONFIG_BYTES`]) and parses it into `T`.
 pub fn read_yaml<T: DeserializeOwned>(path: &Path) -> Result<(T, ConfigText<'_>), InputError> {
-    let text = read_text(path)?;
-    let value = parse_yaml(&text, path)?;
-    Ok((value, ConfigText { path, text }))
+    parse_yaml_text(&read_text(path)?, path)
 }
 
-/// Parses `text` (read from `path`) into `T`, the error naming `path` and the line.
+/// Parses `text` (read from `path`) into `T`, keeping the text to locate keys in later errors:
+/// what every loader's `from_yaml_str` starts with (the fuzz targets call those directly).
+pub fn parse_yaml_text<'p, T: DeserializeOwned>(text: &str, path: &'p Path) -> Result<(T, ConfigText<'p>), InputError> {
+    let value = parse_yaml(text, path)?;
+    Ok((value, ConfigText { path, text: text.to_string() }))
+}
+
+/// Parses `text` (read from `path`, at most [`MAX_CONFIG_BYTES`]) into `T`, the error naming
+/// `path` and the line.
 pub fn parse_yaml<T: DeserializeOwned>(text: &str, path: &Path) -> Result<T, InputError> {
+    if text.len() as u64 > MAX_CONFIG_BYTES {
+        return Err(too_large(path));
+    }
     serde_yaml::from_str(text).map_err(|e| yaml_error(path, &e))
+}
+
+fn too_large(path: &Path) -> InputError {
+    InputError::new(path, format!("larger than {} KiB: not a configuration file", MAX_CONFIG_BYTES >> 10))
 }
 
 /// Reads a UTF-8 text file of at most [`MAX_CONFIG_BYTES`].
@@ -50,10 +63,7 @@ pub fn read_text(path: &Path) -> Result<String, InputError> {
         .read_to_string(&mut text)
         .map_err(|e| InputError::io(path, "cannot read file", e))?;
     if text.len() as u64 > MAX_CONFIG_BYTES {
-        return Err(InputError::new(
-            path,
-            format!("larger than {} KiB: not a configuration file", MAX_CONFIG_BYTES >> 10),
-        ));
+        return Err(too_large(path));
     }
     Ok(text)
 }

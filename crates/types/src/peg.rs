@@ -6,7 +6,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::config_file::read_yaml;
+use crate::config_file::{parse_yaml_text, read_text};
 use crate::InputError;
 
 /// The peg, in the robot base frame (metres). Heights are above the table top, whose height
@@ -29,7 +29,12 @@ pub struct Peg {
 impl Peg {
     /// Reads `config/peg.yaml`; every length must be positive and the friction not negative.
     pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
-        let (peg, text): (Peg, _) = read_yaml(path)?;
+        Self::from_yaml_str(&read_text(path)?, path)
+    }
+
+    /// Parses peg YAML read from `path`, with the same checks.
+    pub fn from_yaml_str(text: &str, path: &Path) -> Result<Self, InputError> {
+        let (peg, text): (Peg, _) = parse_yaml_text(text, path)?;
         for (key, v) in [("height", peg.height), ("rod_length", peg.rod_length), ("radius", peg.radius)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(text.error(key, format!("{key} must be a positive length, not {v}")));

@@ -141,7 +141,17 @@ pub fn decode_png(bytes: &[u8]) -> Result<DecodedPng, PngError> {
 /// (`width × height` values, e.g. the buffer the frame is sent in), refusing any other kind or
 /// size of image before a pixel is decoded.
 pub fn read_gray16_into(path: &Path, width: u32, height: u32, out: &mut [u16]) -> Result<(), InputError> {
-    let bytes = read_bytes(path)?;
+    decode_gray16_into(&read_bytes(path)?, path, width, height, out)
+}
+
+/// [`read_gray16_into`] on a file's bytes (read from `path`).
+pub fn decode_gray16_into(
+    bytes: &[u8],
+    path: &Path,
+    width: u32,
+    height: u32,
+    out: &mut [u16],
+) -> Result<(), InputError> {
     let fail = |message: String| InputError::new(path, message);
     let mut reader =
         png::Decoder::new(Cursor::new(&bytes[..])).read_info().map_err(|e| fail(format!("not a valid PNG: {e}")))?;

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use garmentflow_types::png_io::{read_png, Channels, Samples};
+use garmentflow_types::png_io::{read_png, Channels, DecodedPng, Samples};
 use garmentflow_types::{CameraModel, DepthImage, InputError};
 
 /// A depth frame together with the camera model it was taken with.
@@ -19,7 +19,11 @@ pub struct DepthFrame {
 
 /// Reads a depth PNG: it must be 16-bit with one channel (metres = value × depth_scale, 0 = no data).
 pub fn read_depth_png(path: &Path) -> Result<DepthImage<'static>, InputError> {
-    let png = read_png(path)?;
+    depth_from_png(read_png(path)?, path)
+}
+
+/// A decoded PNG (read from `path`) as a depth image: it must be 16-bit with one channel.
+pub fn depth_from_png(png: DecodedPng, path: &Path) -> Result<DepthImage<'static>, InputError> {
     if png.channels != Channels::Gray {
         return Err(InputError::new(
             path,
@@ -27,9 +31,8 @@ pub fn read_depth_png(path: &Path) -> Result<DepthImage<'static>, InputError> {
         ));
     }
     match png.samples {
-        Samples::U16(data) => {
-            Ok(DepthImage::new(png.width, png.height, data).expect("the decoder returns width × height samples"))
-        }
+        Samples::U16(data) => DepthImage::new(png.width, png.height, data)
+            .ok_or_else(|| InputError::new(path, "depth PNG data does not match its declared size")),
         Samples::U8(_) => Err(InputError::new(path, "depth PNG must be 16-bit, found 8-bit")),
     }
 }

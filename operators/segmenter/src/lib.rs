@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 pub use hsv::{hsv_mask, rgb_to_hsv, HsvRange};
 
-use garmentflow_types::png_io::{read_png, Channels, Samples};
+use garmentflow_types::png_io::{read_png, Channels, DecodedPng, Samples};
 use garmentflow_types::{DepthImage, InputError, Mask};
 
 /// Anything that segments a garment region from a depth image.
@@ -56,7 +56,11 @@ impl Segmenter for MaskFile {
 /// Reads a mask PNG: 8-bit, nonzero = region. For RGB(A) masks a pixel counts if any of its first
 /// three channels is nonzero; for grey+alpha masks the grey channel decides.
 pub fn read_mask_png(path: &Path) -> Result<Mask, InputError> {
-    let png = read_png(path)?;
+    mask_from_png(read_png(path)?, path)
+}
+
+/// A decoded PNG (read from `path`) as a mask, by the rule of [`read_mask_png`].
+pub fn mask_from_png(png: DecodedPng, path: &Path) -> Result<Mask, InputError> {
     let bytes = match png.samples {
         Samples::U8(bytes) => bytes,
         Samples::U16(_) => return Err(InputError::new(path, "mask PNG must be 8-bit, found 16-bit")),

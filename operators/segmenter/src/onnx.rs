@@ -40,6 +40,50 @@ pub struct ModelConfig {
     pub training_data_sha256: String,
 }
 
+/// The largest network input a sidecar may ask for, pixels per side (the shipped models take
+/// 240 × 320): the input tensor is allocated from these numbers before the model runs.
+pub const MAX_INPUT_SIDE: usize = 4096;
+/// The most input channels a sidecar may ask for (the shipped models stack depth three times).
+pub const MAX_INPUT_CHANNELS: usize = 16;
+
+impl ModelConfig {
+    /// Parses and checks a sidecar's JSON (read from `sidecar`), which must be of `format`.
+    pub fn from_json_str(text: &str, sidecar: &Path, format: &str) -> Result<Self, InputError> {
+        let config: ModelConfig = serde_json::from_str(text)
+            .map_err(|e| InputError::at(sidecar, e.line(), e.column(), format!("bad sidecar: {e}")))?;
+        if config.format != format {
+            return Err(InputError::new(sidecar, format!("format `{}` is not {format}", config.format)));
+        }
+        let (d, i) = (config.depth, config.input);
+        if !(1..=MAX_INPUT_SIDE).contains(&i.height)
+            || !(1..=MAX_INPUT_SIDE).contains(&i.width)
+            || !(1..=MAX_INPUT_CHANNELS).contains(&i.channels)
+        {
+            return Err(InputError::new(
+                sidecar,
+                format!(
+                    "input {}x{}x{} is outside 1..={MAX_INPUT_SIDE} per side and 1..={MAX_INPUT_CHANNELS} channels",
+                    i.channels, i.height, i.width
+                ),
+            ));
+        }
+        // NaN compares to nothing, so it is refused too.
+        if d.far.partial_cmp(&d.near) != Some(std::cmp::Ordering::Greater)
+            || d.scale.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+            || !(d.near.is_finite() && d.far.is_finite() && d.scale.is_finite())
+        {
+            return Err(InputError::new(sidecar, "depth must have finite far > near and scale > 0"));
+        }
+        if !(config.threshold > 0.0 && config.threshold < 1.0) {
+            return Err(InputError::new(
+                sidecar,
+                format!("threshold {} is not a probability in (0, 1)", config.threshold),
+            ));
+        }
+        Ok(config)
+    }
+}
+
 /// Network input size.
 #[derive(Debug, Clone, Copy, Deserialize)]
 pub struct InputSize {
@@ -156,28 +200,8 @@ impl OnnxModel {
     /// with `threads` intra-op threads.
     pub fn open(model: &Path, threads: usize, format: &str) -> Result<Self, InputError> {
         let sidecar = model.with_extension("json");
-        let text = std::fs::read_to_string(&sidecar)
-            .map_err(|e| InputError::new(&sidecar, format!("cannot read the model's sidecar: {e}")))?;
-        let config: ModelConfig = serde_json::from_str(&text)
-            .map_err(|e| InputError::at(&sidecar, e.line(), e.column(), format!("bad sidecar: {e}")))?;
-        if config.format != format {
-            return Err(InputError::new(&sidecar, format!("format `{}` is not {format}", config.format)));
-        }
-        let d = config.depth;
-        if config.input.height == 0
-            || config.input.width == 0
-            || config.input.channels == 0
-            || d.far.partial_cmp(&d.near) != Some(std::cmp::Ordering::Greater)
-            || d.scale.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
-        {
-            return Err(InputError::new(&sidecar, "input size must be positive and depth far > near, scale > 0"));
-        }
-        if !(config.threshold > 0.0 && config.threshold < 1.0) {
-            return Err(InputError::new(
-                &sidecar,
-                format!("threshold {} is not a probability in (0, 1)", config.threshold),
-            ));
-        }
+        let text = garmentflow_types::config_file::read_text(&sidecar)?;
+        let config = ModelConfig::from_json_str(&text, &sidecar, format)?;
         let session = open_session(model, threads).map_err(|e| InputError::new(model, e))?;
         Ok(Self { session, config, path: model.to_path_buf() })
     }

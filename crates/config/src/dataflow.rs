@@ -1,9 +1,11 @@
 //! A dataflow file (dora 1.x schema), read as much as running its nodes in process needs: each
 //! node's id, executable, `args`, `env`, inputs and outputs. Errors name the file and the node.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
+use garmentflow_types::config_file::{parse_yaml, read_text};
+use garmentflow_types::InputError;
 use serde_yaml::Value;
 
 /// The longest timer period accepted, milliseconds (a day).
@@ -79,26 +81,35 @@ pub struct Dataflow {
 
 impl Dataflow {
     /// Reads a dataflow file; errors name the file and, where it applies, the node.
-    pub fn from_yaml_file(path: &Path) -> eyre::Result<Self> {
+    pub fn from_yaml_file(path: &Path) -> Result<Self, InputError> {
+        Self::from_yaml_str(&read_text(path)?, path)
+    }
+
+    /// Parses dataflow YAML read from `path`, with the same checks.
+    pub fn from_yaml_str(text: &str, path: &Path) -> Result<Self, InputError> {
         // dora's schema, not ours: read as a document (the one reader, with its size limit), then
         // the parts lockstep and the checks use are checked here.
-        let text = garmentflow_types::config_file::read_text(path)?;
-        let doc: Value = garmentflow_types::config_file::parse_yaml(&text, path)?;
-        let fail = |what: String| eyre::eyre!("{}: {what}", path.display());
+        let doc: Value = parse_yaml(text, path)?;
+        let fail = |what: String| InputError::new(path, what);
         let nodes = doc.get("nodes").and_then(Value::as_sequence).ok_or_else(|| fail("no `nodes` list".into()))?;
         let nodes = nodes
             .iter()
             .enumerate()
             .map(|(i, n)| node_spec(n).map_err(|e| fail(format!("node {}: {e}", i + 1))))
-            .collect::<eyre::Result<Vec<_>>>()?;
-        let ids: Vec<&str> = nodes.iter().map(|n| n.id.as_str()).collect();
+            .collect::<Result<Vec<_>, _>>()?;
+        // Sets, not scans: a file may hold many nodes, and the checks stay linear in its size.
+        let mut ids = HashSet::new();
         for n in &nodes {
-            if ids.iter().filter(|id| **id == n.id).count() > 1 {
+            if !ids.insert(n.id.as_str()) {
                 return Err(fail(format!("node id `{}` is used twice", n.id)));
             }
+        }
+        let sent: HashSet<(&str, &str)> =
+            nodes.iter().flat_map(|n| n.outputs.iter().map(|o| (n.id.as_str(), o.as_str()))).collect();
+        for n in &nodes {
             for (input, source) in &n.inputs {
                 if let Source::Output { node, output } = source {
-                    let known = nodes.iter().any(|m| &m.id == node && m.outputs.contains(output));
+                    let known = sent.contains(&(node.as_str(), output.as_str()));
                     if !known {
                         return Err(fail(format!("node `{}` input `{input}`: no node sends `{node}/{output}`", n.id)));
                     }

@@ -1,0 +1,289 @@
+//! The MCAP recording format of garmentflow dataflows, independent of the runtime.
+//!
+//! File layout: one MCAP channel per recorded output, topic `<node>/<output>`, message encoding
+//! [`ENCODING`], channel metadata `dtype` (`UInt8`, `UInt16`, `UInt32`, `Float64`). A message's
+//! data is a little-endian `u32` length, that many bytes of the message's metadata as JSON, then
+//! the values little-endian. Log time is the receive time in nanoseconds; the dataflow YAML, when
+//! given, is attached as `dataflow.yml`. Chunks are zstd-compressed.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::{BufWriter, Read};
+use std::path::{Path, PathBuf};
+
+use garmentflow_types::InputError;
+use mcap::records::MessageHeader;
+
+/// The MCAP message encoding of garmentflow recordings.
+pub const ENCODING: &str = "garmentflow-array";
+
+/// The largest recording read, bytes: the reader holds the file and every decoded message in
+/// memory (a 295-frame camera recording is about 40 MB on disk), so a file claiming more is
+/// refused before it is read.
+pub const MAX_RECORDING_BYTES: u64 = 4 << 30;
+
+/// Borrowed values of one message: recording encodes them without an intermediate copy.
+#[derive(Debug, Clone, Copy)]
+pub enum Values<'a> {
+    /// UInt8.
+    U8(&'a [u8]),
+    /// UInt16.
+    U16(&'a [u16]),
+    /// UInt32.
+    U32(&'a [u32]),
+    /// Float64.
+    F64(&'a [f64]),
+}
+
+impl Values<'_> {
+    /// The channel's `dtype` for these values.
+    pub fn dtype(&self) -> &'static str {
+        match self {
+            Values::U8(_) => "UInt8",
+            Values::U16(_) => "UInt16",
+            Values::U32(_) => "UInt32",
+            Values::F64(_) => "Float64",
+        }
+    }
+
+    fn byte_len(&self) -> usize {
+        match self {
+            Values::U8(v) => v.len(),
+            Values::U16(v) => 2 * v.len(),
+            Values::U32(v) => 4 * v.len(),
+            Values::F64(v) => 8 * v.len(),
+        }
+    }
+
+    /// Appends the values little-endian.
+    fn append_le(&self, out: &mut Vec<u8>) {
+        match self {
+            Values::U8(v) => out.extend_from_slice(v),
+            Values::U16(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::U32(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+            Values::F64(v) => v.iter().for_each(|x| out.extend_from_slice(&x.to_le_bytes())),
+        }
+    }
+}
+
+/// The decoded values of one message.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Array {
+    /// UInt8.
+    U8(Vec<u8>),
+    /// UInt16.
+    U16(Vec<u16>),
+    /// UInt32.
+    U32(Vec<u32>),
+    /// Float64.
+    F64(Vec<f64>),
+}
+
+/// One recorded message as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Message {
+    /// `<node>/<output>`.
+    pub topic: String,
+    /// Receive time, ns.
+    pub log_time: u64,
+    /// The message's metadata, JSON (dora's metadata parameters, for the nodes crate).
+    pub metadata_json: Vec<u8>,
+    /// The values.
+    pub values: Array,
+}
+
+fn decode_values(dtype: &str, bytes: &[u8]) -> Result<Array, String> {
+    let width = match dtype {
+        "UInt8" => 1,
+        "UInt16" => 2,
+        "UInt32" => 4,
+        "Float64" => 8,
+        other => return Err(format!("unsupported dtype `{other}`")),
+    };
+    if !bytes.len().is_multiple_of(width) {
+        return Err(format!("{} bytes are not a whole number of {dtype} values", bytes.len()));
+    }
+    Ok(match dtype {
+        "UInt8" => Array::U8(bytes.to_vec()),
+        "UInt16" => Array::U16(bytes.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect()),
+        "UInt32" => Array::U32(bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()),
+        _ => Array::F64(
+            bytes
+                .chunks_exact(8)
+                .map(|b| f64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]))
+                .collect(),
+        ),
+    })
+}
+
+/// Writes a recording.
+pub struct Writer {
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    path: PathBuf,
+    channels: HashMap<String, u16>,
+    sequence: u32,
+}
+
+impl Writer {
+    /// Creates `path`, attaching `dataflow` (name, bytes and its time, ns) if given.
+    pub fn create(path: &Path, dataflow: Option<(&str, Vec<u8>, u64)>) -> Result<Self, InputError> {
+        let file = File::create(path).map_err(|e| InputError::io(path, "cannot create", e))?;
+        let options = mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).profile("garmentflow");
+        let mcap_err = |e: mcap::McapError| InputError::io(path, "cannot write MCAP", e);
+        let mut writer = options.create(BufWriter::new(file)).map_err(mcap_err)?;
+        if let Some((name, data, time)) = dataflow {
+            writer
+                .attach(&mcap::Attachment {
+                    log_time: time,
+                    create_time: time,
+                    name: name.into(),
+                    media_type: "application/yaml".into(),
+                    data: data.into(),
+                })
+                .map_err(mcap_err)?;
+        }
+        Ok(Self { writer: Some(writer), path: path.to_path_buf(), channels: HashMap::new(), sequence: 0 })
+    }
+
+    /// Writes one message: its metadata as JSON and its values.
+    pub fn write(
+        &mut self,
+        topic: &str,
+        log_time: u64,
+        metadata_json: &[u8],
+        values: Values<'_>,
+    ) -> Result<(), InputError> {
+        let path = &self.path;
+        let mcap_err = |e: mcap::McapError| InputError::io(path, "cannot write MCAP", e);
+        let writer = self.writer.as_mut().ok_or_else(|| InputError::new(path, "recording already finished"))?;
+        let len = u32::try_from(metadata_json.len())
+            .map_err(|_| InputError::new(path, format!("{topic}: metadata of {} bytes", metadata_json.len())))?;
+        let channel = match self.channels.get(topic) {
+            Some(&c) => c,
+            None => {
+                let meta = [("dtype".to_string(), values.dtype().to_string())].into_iter().collect();
+                let c = writer.add_channel(0, topic, ENCODING, &meta).map_err(mcap_err)?;
+                self.channels.insert(topic.to_string(), c);
+                c
+            }
+        };
+        let mut data = Vec::with_capacity(4 + metadata_json.len() + values.byte_len());
+        data.extend(len.to_le_bytes());
+        data.extend_from_slice(metadata_json);
+        values.append_le(&mut data);
+        self.sequence += 1;
+        let header = MessageHeader { channel_id: channel, sequence: self.sequence, log_time, publish_time: log_time };
+        writer.write_to_known_channel(&header, &data).map_err(mcap_err)?;
+        Ok(())
+    }
+
+    /// Finishes the file (summary and index); also done on drop.
+    pub fn finish(&mut self) -> Result<(), InputError> {
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(|e| InputError::io(&self.path, "cannot finish MCAP", e))?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Writer {
+    fn drop(&mut self) {
+        if let Err(e) = self.finish() {
+            eprintln!("warning: {e}");
+        }
+    }
+}
+
+/// Reads a recording's bytes, refusing files over [`MAX_RECORDING_BYTES`] before reading them.
+pub fn read_file(path: &Path) -> Result<Vec<u8>, InputError> {
+    let file = File::open(path).map_err(|e| InputError::io(path, "cannot read", e))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_RECORDING_BYTES + 1).read_to_end(&mut bytes).map_err(|e| InputError::io(path, "cannot read", e))?;
+    if bytes.len() as u64 > MAX_RECORDING_BYTES {
+        return Err(InputError::new(path, format!("larger than {} GiB: not a recording", MAX_RECORDING_BYTES >> 30)));
+    }
+    Ok(bytes)
+}
+
+/// Every garmentflow message of a recording's `bytes` (read from `path`), in log-time order;
+/// other channels are skipped.
+pub fn read_messages(bytes: &[u8], path: &Path) -> Result<Vec<Message>, InputError> {
+    let stream = mcap::MessageStream::new(bytes).map_err(|e| InputError::io(path, "not an MCAP file", e))?;
+    let mut out = Vec::new();
+    for message in stream {
+        let m = message.map_err(|e| InputError::io(path, "corrupt MCAP", e))?;
+        if m.channel.message_encoding != ENCODING {
+            continue;
+        }
+        let dtype = m.channel.metadata.get("dtype").map(String::as_str).unwrap_or("");
+        let (topic, data) = (&m.channel.topic, &m.data);
+        let truncated = || InputError::new(path, format!("message {} on {topic} is truncated", m.sequence));
+        let head: [u8; 4] = data.get(..4).and_then(|h| h.try_into().ok()).ok_or_else(truncated)?;
+        let len = u32::from_le_bytes(head) as usize;
+        let json = data.get(4..).and_then(|rest| rest.get(..len)).ok_or_else(truncated)?;
+        let values =
+            decode_values(dtype, &data[4 + len..]).map_err(|e| InputError::new(path, format!("{topic}: {e}")))?;
+        out.push(Message { topic: topic.clone(), log_time: m.log_time, metadata_json: json.to_vec(), values });
+    }
+    out.sort_by_key(|r| r.log_time); // stable: equal times keep file order
+    Ok(out)
+}
+
+/// The attachment called `name` in a recording's `bytes` (the recorder attaches `dataflow.yml`).
+pub fn read_attachment(bytes: &[u8], path: &Path, name: &str) -> Result<Option<Vec<u8>>, InputError> {
+    let reader = mcap::read::LinearReader::new(bytes).map_err(|e| InputError::io(path, "not an MCAP file", e))?;
+    for record in reader {
+        if let mcap::records::Record::Attachment { header, data, .. } =
+            record.map_err(|e| InputError::io(path, "corrupt MCAP", e))?
+        {
+            if header.name == name {
+                return Ok(Some(data.into_owned()));
+            }
+        }
+    }
+    Ok(None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_round_trip_and_bad_bytes_are_named() {
+        let path = std::env::temp_dir().join(format!("gf-recording-{}.mcap", std::process::id()));
+        let depth = [0u16, 1, 700, 65535];
+        let pose = [0.1, -0.2, 0.3, 0.0, 0.0, 0.0, 1.0];
+        {
+            let mut w = Writer::create(&path, Some(("dataflow.yml", b"nodes: []\n".to_vec(), 1))).unwrap();
+            w.write("camera/depth", 10, br#"{"frame_id":"f1"}"#, Values::U16(&depth)).unwrap();
+            w.write("pose/grasp_pose", 5, b"{}", Values::F64(&pose)).unwrap();
+        }
+        let bytes = read_file(&path).unwrap();
+        let back = read_messages(&bytes, &path).unwrap();
+        assert_eq!(back.len(), 2);
+        assert_eq!(
+            (back[0].topic.as_str(), back[0].log_time, &back[0].values),
+            ("pose/grasp_pose", 5, &Array::F64(pose.to_vec()))
+        );
+        assert_eq!(back[1].metadata_json, br#"{"frame_id":"f1"}"#);
+        assert_eq!(back[1].values, Array::U16(depth.to_vec()));
+        assert_eq!(read_attachment(&bytes, &path, "dataflow.yml").unwrap().as_deref(), Some(&b"nodes: []\n"[..]));
+
+        let e = read_messages(b"not mcap", &path).unwrap_err().to_string();
+        assert!(e.contains(&path.display().to_string()) && e.contains("Bad magic"), "{e}");
+        // Cut anywhere, the file is refused with its name, never a panic.
+        for cut in (0..bytes.len()).step_by(7) {
+            if let Err(e) = read_messages(&bytes[..cut], &path) {
+                assert!(e.to_string().contains("gf-recording-"), "{e}");
+            }
+        }
+        std::fs::remove_file(path).ok();
+    }
+
+    #[test]
+    fn values_that_do_not_fill_their_type_are_refused() {
+        assert_eq!(decode_values("UInt16", &[1, 0, 2, 0]).unwrap(), Array::U16(vec![1, 2]));
+        assert!(decode_values("UInt16", &[1, 0, 2]).unwrap_err().contains("3 bytes are not a whole number"));
+        assert!(decode_values("Int8", &[1]).unwrap_err().contains("unsupported dtype `Int8`"));
+    }
+}
