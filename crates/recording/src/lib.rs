@@ -205,43 +205,125 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>, InputError> {
     Ok(bytes)
 }
 
+/// The most message bytes a recording may decode to: the reader holds every message in memory,
+/// and compressed chunks can claim far more than the file holds. 1 GiB is about 550 frames of
+/// depth and RGB at 640 × 480; a longer recording is refused (record it in parts).
+pub const MAX_DECODED_BYTES: usize = 1 << 30;
+
+/// Walks every record of an MCAP file, chunks unpacked, calling `f` on each. Unlike the mcap
+/// crate's own iterators, every record's claimed length is checked against the file's size
+/// before a byte is reserved for it (its `MessageStream` reserves a nested record's claimed
+/// length, up to 2^64, and aborts), and the decoded total against [`MAX_DECODED_BYTES`].
+fn each_record(
+    bytes: &[u8],
+    path: &Path,
+    mut f: impl FnMut(mcap::records::Record<'_>) -> Result<(), InputError>,
+) -> Result<(), InputError> {
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let corrupt = |e: mcap::McapError| InputError::io(path, "corrupt MCAP", e);
+    let mut reader =
+        LinearReader::new_with_options(LinearReaderOptions::default().with_record_length_limit(bytes.len()));
+    let (mut rest, mut decoded) = (bytes, 0usize);
+    while let Some(event) = reader.next_event() {
+        match event.map_err(corrupt)? {
+            LinearReadEvent::ReadRequest(need) => {
+                let n = need.min(rest.len());
+                reader.insert(n).copy_from_slice(&rest[..n]);
+                reader.notify_read(n);
+                rest = &rest[n..];
+            }
+            LinearReadEvent::Record { data, opcode } => {
+                decoded += data.len();
+                if decoded > MAX_DECODED_BYTES {
+                    return Err(InputError::new(
+                        path,
+                        format!("decodes to more than {} MiB: record it in parts", MAX_DECODED_BYTES >> 20),
+                    ));
+                }
+                if opcode == mcap::records::op::ATTACHMENT && !attachment_holds_its_crc(data) {
+                    return Err(InputError::new(path, "corrupt MCAP: an attachment record ends before its CRC"));
+                }
+                f(mcap::parse_record(opcode, data).map_err(corrupt)?)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether an attachment record's body (log and create time, name, media type, data length)
+/// leaves room for its 4-byte CRC: the mcap crate slices up to it before checking, and panics
+/// when it does not (found by the fuzz target).
+fn attachment_holds_its_crc(body: &[u8]) -> bool {
+    let string_end = |at: usize| -> Option<usize> {
+        let len = u32::from_le_bytes(body.get(at..at.checked_add(4)?)?.try_into().ok()?);
+        at.checked_add(4)?.checked_add(len as usize)
+    };
+    let header_end = string_end(16).and_then(string_end).and_then(|at| at.checked_add(8));
+    header_end.and_then(|end| end.checked_add(4)).is_some_and(|need| body.len() >= need)
+}
+
 /// Every garmentflow message of a recording's `bytes` (read from `path`), in log-time order;
 /// other channels are skipped.
 pub fn read_messages(bytes: &[u8], path: &Path) -> Result<Vec<Message>, InputError> {
-    let stream = mcap::MessageStream::new(bytes).map_err(|e| InputError::io(path, "not an MCAP file", e))?;
-    let mut out = Vec::new();
-    for message in stream {
-        let m = message.map_err(|e| InputError::io(path, "corrupt MCAP", e))?;
-        if m.channel.message_encoding != ENCODING {
-            continue;
-        }
-        let dtype = m.channel.metadata.get("dtype").map(String::as_str).unwrap_or("");
-        let (topic, data) = (&m.channel.topic, &m.data);
-        let truncated = || InputError::new(path, format!("message {} on {topic} is truncated", m.sequence));
-        let head: [u8; 4] = data.get(..4).and_then(|h| h.try_into().ok()).ok_or_else(truncated)?;
-        let len = u32::from_le_bytes(head) as usize;
-        let json = data.get(4..).and_then(|rest| rest.get(..len)).ok_or_else(truncated)?;
-        let values =
-            decode_values(dtype, &data[4 + len..]).map_err(|e| InputError::new(path, format!("{topic}: {e}")))?;
-        out.push(Message { topic: topic.clone(), log_time: m.log_time, metadata_json: json.to_vec(), values });
+    use mcap::records::Record;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(InputError::new(path, "not an MCAP file (no MCAP magic at its start)"));
     }
+    // Channel id → (topic, dtype) for the channels of garmentflow's encoding.
+    let mut channels: HashMap<u16, Option<(String, String)>> = HashMap::new();
+    let mut out = Vec::new();
+    each_record(bytes, path, |record| {
+        match record {
+            Record::Channel(c) => {
+                let ours = (c.message_encoding == ENCODING)
+                    .then(|| (c.topic.clone(), c.metadata.get("dtype").cloned().unwrap_or_default()));
+                channels.insert(c.id, ours);
+            }
+            Record::Message { header, data } => {
+                let Some(channel) = channels.get(&header.channel_id) else {
+                    return Err(InputError::new(
+                        path,
+                        format!("message {} is on channel {}, never declared", header.sequence, header.channel_id),
+                    ));
+                };
+                let Some((topic, dtype)) = channel else { return Ok(()) };
+                let truncated =
+                    || InputError::new(path, format!("message {} on {topic} is truncated", header.sequence));
+                let head: [u8; 4] = data.get(..4).and_then(|h| h.try_into().ok()).ok_or_else(truncated)?;
+                let len = u32::from_le_bytes(head) as usize;
+                let json = data.get(4..).and_then(|rest| rest.get(..len)).ok_or_else(truncated)?;
+                let values = decode_values(dtype, &data[4 + len..])
+                    .map_err(|e| InputError::new(path, format!("{topic}: {e}")))?;
+                out.push(Message {
+                    topic: topic.clone(),
+                    log_time: header.log_time,
+                    metadata_json: json.to_vec(),
+                    values,
+                });
+            }
+            _ => {}
+        }
+        Ok(())
+    })?;
     out.sort_by_key(|r| r.log_time); // stable: equal times keep file order
     Ok(out)
 }
 
 /// The attachment called `name` in a recording's `bytes` (the recorder attaches `dataflow.yml`).
 pub fn read_attachment(bytes: &[u8], path: &Path, name: &str) -> Result<Option<Vec<u8>>, InputError> {
-    let reader = mcap::read::LinearReader::new(bytes).map_err(|e| InputError::io(path, "not an MCAP file", e))?;
-    for record in reader {
-        if let mcap::records::Record::Attachment { header, data, .. } =
-            record.map_err(|e| InputError::io(path, "corrupt MCAP", e))?
-        {
-            if header.name == name {
-                return Ok(Some(data.into_owned()));
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(InputError::new(path, "not an MCAP file (no MCAP magic at its start)"));
+    }
+    let mut found = None;
+    each_record(bytes, path, |record| {
+        if let mcap::records::Record::Attachment { header, data, .. } = record {
+            if found.is_none() && header.name == name {
+                found = Some(data.into_owned());
             }
         }
-    }
-    Ok(None)
+        Ok(())
+    })?;
+    Ok(found)
 }
 
 #[cfg(test)]
@@ -270,7 +352,7 @@ mod tests {
         assert_eq!(read_attachment(&bytes, &path, "dataflow.yml").unwrap().as_deref(), Some(&b"nodes: []\n"[..]));
 
         let e = read_messages(b"not mcap", &path).unwrap_err().to_string();
-        assert!(e.contains(&path.display().to_string()) && e.contains("Bad magic"), "{e}");
+        assert!(e.contains(&path.display().to_string()) && e.contains("not an MCAP file"), "{e}");
         // Cut anywhere, the file is refused with its name, never a panic.
         for cut in (0..bytes.len()).step_by(7) {
             if let Err(e) = read_messages(&bytes[..cut], &path) {
@@ -278,6 +360,42 @@ mod tests {
             }
         }
         std::fs::remove_file(path).ok();
+    }
+
+    /// Found by the `recording` fuzz target: an attachment header whose name claims 3 GB in a
+    /// 1 KB file. The mcap crate reserves the claimed length (address space only) and then
+    /// finds the bytes missing; the file is refused with its name.
+    #[test]
+    fn a_string_claiming_gigabytes_is_refused() {
+        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/claims-a-3gb-string.mcap"));
+        let bytes = read_file(path).unwrap();
+        let e = read_messages(&bytes, path).unwrap_err().to_string();
+        assert!(e.contains("claims-a-3gb-string.mcap") && e.contains("corrupt MCAP"), "{e}");
+    }
+
+    /// Found by the `recording` fuzz target: a record inside a zstd chunk claiming some 10^17
+    /// bytes. The mcap crate's `MessageStream` reserved that much and aborted the process; the
+    /// reader here checks every record's length against the file first.
+    #[test]
+    fn a_record_claiming_more_than_the_file_is_refused() {
+        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/claims-a-huge-record.mcap"));
+        let bytes = read_file(path).unwrap();
+        let e = read_messages(&bytes, path).unwrap_err().to_string();
+        assert!(e.contains("claims-a-huge-record.mcap") && e.contains("corrupt MCAP"), "{e}");
+    }
+
+    /// Found by the `recording` fuzz target: an attachment record that ends inside its header's
+    /// data length, which made the mcap crate panic on a slice.
+    #[test]
+    fn an_attachment_without_room_for_its_crc_is_refused() {
+        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/attachment-without-crc.mcap"));
+        let bytes = read_file(path).unwrap();
+        for e in [read_messages(&bytes, path).unwrap_err(), read_attachment(&bytes, path, "x").unwrap_err()] {
+            assert!(e.to_string().contains("attachment-without-crc.mcap: corrupt MCAP"), "{e}");
+        }
+        assert!(attachment_holds_its_crc(&[0; 16 + 4 + 4 + 8 + 4]));
+        assert!(!attachment_holds_its_crc(&[0; 16 + 4 + 4 + 8 + 3]));
+        assert!(!attachment_holds_its_crc(&[0xff; 40]));
     }
 
     #[test]

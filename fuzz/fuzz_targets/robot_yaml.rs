@@ -1,0 +1,9 @@
+//! The robot's connection and motion settings as a loader reads it: any text is either accepted or
+//! refused with an error naming the file.
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| garmentflow_fuzz::config_text(
+    data,
+    "robot.yaml",
+    garmentflow_config::hardware::RobotSettings::from_yaml_str
+));
