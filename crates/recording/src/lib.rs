@@ -210,10 +210,16 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>, InputError> {
 /// depth and RGB at 640 × 480; a longer recording is refused (record it in parts).
 pub const MAX_DECODED_BYTES: usize = 1 << 30;
 
+/// The largest single record read, bytes (a 640 × 480 RGB frame is 0.9 MB, a 4K one 25 MB).
+/// A record inside a compressed chunk can be larger than the whole file, so the file's size is
+/// no bound; this is.
+pub const MAX_RECORD_BYTES: usize = 256 << 20;
+
 /// Walks every record of an MCAP file, chunks unpacked, calling `f` on each. Unlike the mcap
-/// crate's own iterators, every record's claimed length is checked against the file's size
-/// before a byte is reserved for it (its `MessageStream` reserves a nested record's claimed
-/// length, up to 2^64, and aborts), and the decoded total against [`MAX_DECODED_BYTES`].
+/// crate's own iterators, every record's claimed length is checked against
+/// [`MAX_RECORD_BYTES`] before a byte is reserved for it (its `MessageStream` reserves a nested
+/// record's claimed length, up to 2^64, and aborts), and the decoded total against
+/// [`MAX_DECODED_BYTES`].
 fn each_record(
     bytes: &[u8],
     path: &Path,
@@ -222,7 +228,7 @@ fn each_record(
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
     let corrupt = |e: mcap::McapError| InputError::io(path, "corrupt MCAP", e);
     let mut reader =
-        LinearReader::new_with_options(LinearReaderOptions::default().with_record_length_limit(bytes.len()));
+        LinearReader::new_with_options(LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES));
     let (mut rest, mut decoded) = (bytes, 0usize);
     while let Some(event) = reader.next_event() {
         match event.map_err(corrupt)? {
@@ -353,6 +359,15 @@ mod tests {
 
         let e = read_messages(b"not mcap", &path).unwrap_err().to_string();
         assert!(e.contains(&path.display().to_string()) && e.contains("not an MCAP file"), "{e}");
+        // A frame compresses to far less than itself: a record larger than the whole file reads.
+        let frame = vec![700u16; 640 * 480];
+        {
+            let mut w = Writer::create(&path, None).unwrap();
+            w.write("camera/depth", 1, b"{}", Values::U16(&frame)).unwrap();
+        }
+        let bytes = read_file(&path).unwrap();
+        assert!(bytes.len() < frame.len(), "{} bytes", bytes.len());
+        assert_eq!(read_messages(&bytes, &path).unwrap()[0].values, Array::U16(frame));
         // Cut anywhere, the file is refused with its name, never a panic.
         for cut in (0..bytes.len()).step_by(7) {
             if let Err(e) = read_messages(&bytes[..cut], &path) {
@@ -375,7 +390,7 @@ mod tests {
 
     /// Found by the `recording` fuzz target: a record inside a zstd chunk claiming some 10^17
     /// bytes. The mcap crate's `MessageStream` reserved that much and aborted the process; the
-    /// reader here checks every record's length against the file first.
+    /// reader here checks every record's length against its limit first.
     #[test]
     fn a_record_claiming_more_than_the_file_is_refused() {
         let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/claims-a-huge-record.mcap"));
