@@ -56,6 +56,10 @@ pub enum Samples {
 /// reads (a D435i's colour stream is at most 1920 × 1080). A header claiming more is refused
 /// before anything is allocated for it.
 pub const MAX_PIXELS: u64 = 4096 * 4096;
+/// The longest side an image may claim. A strip a pixel wide and 160 000 tall holds few pixels
+/// but decodes row by row, each row paying the per-row cost seven times when interlaced (found
+/// by the `png_image` fuzz target: 0.3 s for a 2 KB file under the sanitiser).
+pub const MAX_SIDE: u32 = 8192;
 
 /// The largest PNG file read (a 4096 × 4096 16-bit RGBA image stored uncompressed is 128 MiB).
 pub const MAX_PNG_BYTES: u64 = 128 << 20;
@@ -66,8 +70,10 @@ pub enum PngError {
     /// The header is not a PNG's.
     #[error("not a valid PNG: {0}")]
     NotPng(#[source] png::DecodingError),
-    /// The header claims more pixels than [`MAX_PIXELS`].
-    #[error("the PNG claims {width}x{height} pixels, more than the {MAX_PIXELS} this reads")]
+    /// The header claims more pixels than [`MAX_PIXELS`], or a side longer than [`MAX_SIDE`].
+    #[error(
+        "the PNG claims {width}x{height} pixels, more than the {MAX_PIXELS} (at most {MAX_SIDE} a side) this reads"
+    )]
     TooLarge {
         /// Claimed width.
         width: u32,
@@ -94,9 +100,9 @@ fn read_bytes(path: &Path) -> Result<Vec<u8>, InputError> {
     Ok(bytes)
 }
 
-/// Refuses a header claiming more than [`MAX_PIXELS`].
+/// Refuses a header claiming more than [`MAX_PIXELS`] or a side over [`MAX_SIDE`].
 fn check_size(info: &png::Info) -> Result<(), PngError> {
-    if u64::from(info.width) * u64::from(info.height) > MAX_PIXELS {
+    if u64::from(info.width) * u64::from(info.height) > MAX_PIXELS || info.width.max(info.height) > MAX_SIDE {
         return Err(PngError::TooLarge { width: info.width, height: info.height });
     }
     Ok(())
@@ -273,6 +279,9 @@ mod tests {
         assert!(matches!(e, PngError::TooLarge { width: 20_000, height: 20_000 }), "{e}");
         // At the limit the header passes; the (missing) data is then corrupt, not a panic.
         assert!(matches!(decode_png(&claiming(4096, 4096)), Err(PngError::Corrupt(_))));
+        // A strip of few pixels but a side past the limit (what the fuzz target timed out on).
+        assert!(matches!(decode_png(&claiming(1, 164_064)), Err(PngError::TooLarge { width: 1, height: 164_064 })));
+        assert!(matches!(decode_png(&claiming(1, 8192)), Err(PngError::Corrupt(_))));
     }
 
     #[test]
