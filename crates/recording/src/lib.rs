@@ -268,12 +268,56 @@ fn attachment_holds_its_crc(body: &[u8]) -> bool {
     header_end.and_then(|end| end.checked_add(4)).is_some_and(|need| body.len() >= need)
 }
 
+/// Whether every uncompressed chunk of an MCAP file holds its records whole: the mcap crate
+/// subtracts a record's length from what is left of its chunk without checking (an overflow:
+/// a panic in debug builds, garbage in release; found by the fuzz target). Compressed chunks are
+/// checked by the reader as it decompresses them.
+fn uncompressed_chunks_hold_their_records(bytes: &[u8]) -> bool {
+    let u64_at = |b: &[u8], at: usize| -> Option<u64> { Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?)) };
+    let mut at = mcap::MAGIC.len();
+    while let (Some(&opcode), Some(len)) = (bytes.get(at), u64_at(bytes, at + 1)) {
+        // A record running past the file is cut at its end: the reader streams a chunk's
+        // records before it has the whole chunk, so those it reaches are checked too.
+        let rest = bytes.get(at + 9..).unwrap_or_default();
+        let body = &rest[..usize::try_from(len).map_or(rest.len(), |len| len.min(rest.len()))];
+        at += 9 + body.len();
+        if opcode != mcap::records::op::CHUNK {
+            continue;
+        }
+        // Start and end time, uncompressed size and CRC (28 bytes), compression, records.
+        let Some(compression) = body.get(28..32).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize) else {
+            continue;
+        };
+        let Some(records_len) = 32usize.checked_add(compression).and_then(|c| u64_at(body, c)) else { continue };
+        if compression != 0 {
+            continue;
+        }
+        // The reader takes each record it holds whole off what the chunk claims is left.
+        let records = body.get(40..).unwrap_or_default();
+        let (mut left, mut pos) = (records_len, 0usize);
+        while let Some(len) = u64_at(records, pos + 1).filter(|_| left > 0) {
+            let size = len.saturating_add(9);
+            if (pos as u64).saturating_add(size) > records.len() as u64 {
+                break; // not all in the file: the reader reports the end of the file
+            }
+            if size > left {
+                return false;
+            }
+            (left, pos) = (left - size, pos + size as usize);
+        }
+    }
+    true
+}
+
 /// Every garmentflow message of a recording's `bytes` (read from `path`), in log-time order;
 /// other channels are skipped.
 pub fn read_messages(bytes: &[u8], path: &Path) -> Result<Vec<Message>, InputError> {
     use mcap::records::Record;
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(InputError::new(path, "not an MCAP file (no MCAP magic at its start)"));
+    }
+    if !uncompressed_chunks_hold_their_records(bytes) {
+        return Err(InputError::new(path, "corrupt MCAP: a chunk's record runs past the chunk"));
     }
     // Channel id → (topic, dtype) for the channels of garmentflow's encoding.
     let mut channels: HashMap<u16, Option<(String, String)>> = HashMap::new();
@@ -319,6 +363,9 @@ pub fn read_messages(bytes: &[u8], path: &Path) -> Result<Vec<Message>, InputErr
 pub fn read_attachment(bytes: &[u8], path: &Path, name: &str) -> Result<Option<Vec<u8>>, InputError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(InputError::new(path, "not an MCAP file (no MCAP magic at its start)"));
+    }
+    if !uncompressed_chunks_hold_their_records(bytes) {
+        return Err(InputError::new(path, "corrupt MCAP: a chunk's record runs past the chunk"));
     }
     let mut found = None;
     each_record(bytes, path, |record| {
@@ -411,6 +458,17 @@ mod tests {
         assert!(attachment_holds_its_crc(&[0; 16 + 4 + 4 + 8 + 4]));
         assert!(!attachment_holds_its_crc(&[0; 16 + 4 + 4 + 8 + 3]));
         assert!(!attachment_holds_its_crc(&[0xff; 40]));
+    }
+
+    /// Found by the `recording` fuzz target: an uncompressed chunk whose record claims more than
+    /// the chunk holds, which overflowed a subtraction in the mcap crate (a panic in debug).
+    #[test]
+    fn a_record_running_past_its_chunk_is_refused() {
+        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/record-past-its-chunk.mcap"));
+        let bytes = read_file(path).unwrap();
+        for e in [read_messages(&bytes, path).unwrap_err(), read_attachment(&bytes, path, "x").unwrap_err()] {
+            assert!(e.to_string().contains("record-past-its-chunk.mcap: corrupt MCAP"), "{e}");
+        }
     }
 
     #[test]
