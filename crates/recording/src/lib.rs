@@ -280,6 +280,7 @@ fn uncompressed_chunks_hold_their_records(bytes: &[u8]) -> bool {
         // records before it has the whole chunk, so those it reaches are checked too.
         let rest = bytes.get(at + 9..).unwrap_or_default();
         let body = &rest[..usize::try_from(len).map_or(rest.len(), |len| len.min(rest.len()))];
+        let start = at + 9;
         at += 9 + body.len();
         if opcode != mcap::records::op::CHUNK {
             continue;
@@ -292,8 +293,9 @@ fn uncompressed_chunks_hold_their_records(bytes: &[u8]) -> bool {
         if compression != 0 {
             continue;
         }
-        // The reader takes each record it holds whole off what the chunk claims is left.
-        let records = body.get(40..).unwrap_or_default();
+        // The reader takes each record it holds whole off what the chunk claims is left, reading
+        // on past the chunk's own end into the file if a record says so.
+        let records = bytes.get(start + 40..).unwrap_or_default();
         let (mut left, mut pos) = (records_len, 0usize);
         while let Some(len) = u64_at(records, pos + 1).filter(|_| left > 0) {
             let size = len.saturating_add(9);
@@ -460,14 +462,17 @@ mod tests {
         assert!(!attachment_holds_its_crc(&[0xff; 40]));
     }
 
-    /// Found by the `recording` fuzz target: an uncompressed chunk whose record claims more than
-    /// the chunk holds, which overflowed a subtraction in the mcap crate (a panic in debug).
+    /// Found by the `recording` fuzz target: uncompressed chunks whose record claims more than
+    /// the chunk holds (within the file, and running on past the chunk's end into the file),
+    /// which overflowed a subtraction in the mcap crate (a panic in debug).
     #[test]
     fn a_record_running_past_its_chunk_is_refused() {
-        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/record-past-its-chunk.mcap"));
-        let bytes = read_file(path).unwrap();
-        for e in [read_messages(&bytes, path).unwrap_err(), read_attachment(&bytes, path, "x").unwrap_err()] {
-            assert!(e.to_string().contains("record-past-its-chunk.mcap: corrupt MCAP"), "{e}");
+        for name in ["record-past-its-chunk.mcap", "record-past-its-chunk-end.mcap"] {
+            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name);
+            let bytes = read_file(&path).unwrap();
+            for e in [read_messages(&bytes, &path).unwrap_err(), read_attachment(&bytes, &path, "x").unwrap_err()] {
+                assert!(e.to_string().contains(&format!("{name}: corrupt MCAP")), "{e}");
+            }
         }
     }
 
