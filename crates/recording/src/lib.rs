@@ -215,7 +215,8 @@ pub const MAX_DECODED_BYTES: usize = 1 << 30;
 /// no bound; this is.
 pub const MAX_RECORD_BYTES: usize = 256 << 20;
 
-/// Walks every record of an MCAP file, chunks unpacked, calling `f` on each. Unlike the mcap
+/// Walks every record of an MCAP file (with `unpack_chunks`, the records inside its chunks in
+/// place of the chunks), calling `f` on each. Unlike the mcap
 /// crate's own iterators, every record's claimed length is checked against
 /// [`MAX_RECORD_BYTES`] before a byte is reserved for it (its `MessageStream` reserves a nested
 /// record's claimed length, up to 2^64, and aborts), and the decoded total against
@@ -223,12 +224,14 @@ pub const MAX_RECORD_BYTES: usize = 256 << 20;
 fn each_record(
     bytes: &[u8],
     path: &Path,
+    unpack_chunks: bool,
     mut f: impl FnMut(mcap::records::Record<'_>) -> Result<(), InputError>,
 ) -> Result<(), InputError> {
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
     let corrupt = |e: mcap::McapError| InputError::io(path, "corrupt MCAP", e);
-    let mut reader =
-        LinearReader::new_with_options(LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES));
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES).with_emit_chunks(!unpack_chunks),
+    );
     let (mut rest, mut decoded) = (bytes, 0usize);
     while let Some(event) = reader.next_event() {
         match event.map_err(corrupt)? {
@@ -324,7 +327,7 @@ pub fn read_messages(bytes: &[u8], path: &Path) -> Result<Vec<Message>, InputErr
     // Channel id → (topic, dtype) for the channels of garmentflow's encoding.
     let mut channels: HashMap<u16, Option<(String, String)>> = HashMap::new();
     let mut out = Vec::new();
-    each_record(bytes, path, |record| {
+    each_record(bytes, path, true, |record| {
         match record {
             Record::Channel(c) => {
                 let ours = (c.message_encoding == ENCODING)
@@ -369,8 +372,9 @@ pub fn read_attachment(bytes: &[u8], path: &Path, name: &str) -> Result<Option<V
     if !uncompressed_chunks_hold_their_records(bytes) {
         return Err(InputError::new(path, "corrupt MCAP: a chunk's record runs past the chunk"));
     }
+    // Attachments lie outside chunks: those are passed over, not decompressed.
     let mut found = None;
-    each_record(bytes, path, |record| {
+    each_record(bytes, path, false, |record| {
         if let mcap::records::Record::Attachment { header, data, .. } = record {
             if found.is_none() && header.name == name {
                 found = Some(data.into_owned());
@@ -429,12 +433,21 @@ mod tests {
     /// Found by the `recording` fuzz target: an attachment header whose name claims 3 GB in a
     /// 1 KB file. The mcap crate reserves the claimed length (address space only) and then
     /// finds the bytes missing; the file is refused with its name.
+    /// Reading the regression file `name` (messages, then the attachment): each refusal's text.
+    fn refusals(name: &str) -> [String; 2] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name);
+        let bytes = read_file(&path).unwrap();
+        [
+            read_messages(&bytes, &path).unwrap_err().to_string(),
+            read_attachment(&bytes, &path, "x").unwrap_err().to_string(),
+        ]
+    }
+
     #[test]
     fn a_string_claiming_gigabytes_is_refused() {
-        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/claims-a-3gb-string.mcap"));
-        let bytes = read_file(path).unwrap();
-        let e = read_messages(&bytes, path).unwrap_err().to_string();
-        assert!(e.contains("claims-a-3gb-string.mcap") && e.contains("corrupt MCAP"), "{e}");
+        for e in refusals("claims-a-3gb-string.mcap") {
+            assert!(e.contains("claims-a-3gb-string.mcap: corrupt MCAP"), "{e}");
+        }
     }
 
     /// Found by the `recording` fuzz target: a record inside a zstd chunk claiming some 10^17
@@ -442,20 +455,16 @@ mod tests {
     /// reader here checks every record's length against its limit first.
     #[test]
     fn a_record_claiming_more_than_the_file_is_refused() {
-        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/claims-a-huge-record.mcap"));
-        let bytes = read_file(path).unwrap();
-        let e = read_messages(&bytes, path).unwrap_err().to_string();
-        assert!(e.contains("claims-a-huge-record.mcap") && e.contains("corrupt MCAP"), "{e}");
+        let [e, _] = refusals("claims-a-huge-record.mcap");
+        assert!(e.contains("claims-a-huge-record.mcap: corrupt MCAP"), "{e}");
     }
 
     /// Found by the `recording` fuzz target: an attachment record that ends inside its header's
     /// data length, which made the mcap crate panic on a slice.
     #[test]
     fn an_attachment_without_room_for_its_crc_is_refused() {
-        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/attachment-without-crc.mcap"));
-        let bytes = read_file(path).unwrap();
-        for e in [read_messages(&bytes, path).unwrap_err(), read_attachment(&bytes, path, "x").unwrap_err()] {
-            assert!(e.to_string().contains("attachment-without-crc.mcap: corrupt MCAP"), "{e}");
+        for e in refusals("attachment-without-crc.mcap") {
+            assert!(e.contains("attachment-without-crc.mcap: corrupt MCAP"), "{e}");
         }
         assert!(attachment_holds_its_crc(&[0; 16 + 4 + 4 + 8 + 4]));
         assert!(!attachment_holds_its_crc(&[0; 16 + 4 + 4 + 8 + 3]));
@@ -468,10 +477,8 @@ mod tests {
     #[test]
     fn a_record_running_past_its_chunk_is_refused() {
         for name in ["record-past-its-chunk.mcap", "record-past-its-chunk-end.mcap"] {
-            let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name);
-            let bytes = read_file(&path).unwrap();
-            for e in [read_messages(&bytes, &path).unwrap_err(), read_attachment(&bytes, &path, "x").unwrap_err()] {
-                assert!(e.to_string().contains(&format!("{name}: corrupt MCAP")), "{e}");
+            for e in refusals(name) {
+                assert!(e.contains(&format!("{name}: corrupt MCAP")), "{e}");
             }
         }
     }
