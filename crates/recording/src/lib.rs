@@ -228,6 +228,12 @@ fn each_record(
     mut f: impl FnMut(mcap::records::Record<'_>) -> Result<(), InputError>,
 ) -> Result<(), InputError> {
     use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(InputError::new(path, "not an MCAP file (no MCAP magic at its start)"));
+    }
+    if !uncompressed_chunks_hold_their_records(bytes) {
+        return Err(InputError::new(path, "corrupt MCAP: a chunk's record runs past the chunk"));
+    }
     let corrupt = |e: mcap::McapError| InputError::io(path, "corrupt MCAP", e);
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default().with_record_length_limit(MAX_RECORD_BYTES).with_emit_chunks(!unpack_chunks),
@@ -318,12 +324,6 @@ fn uncompressed_chunks_hold_their_records(bytes: &[u8]) -> bool {
 /// other channels are skipped.
 pub fn read_messages(bytes: &[u8], path: &Path) -> Result<Vec<Message>, InputError> {
     use mcap::records::Record;
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(InputError::new(path, "not an MCAP file (no MCAP magic at its start)"));
-    }
-    if !uncompressed_chunks_hold_their_records(bytes) {
-        return Err(InputError::new(path, "corrupt MCAP: a chunk's record runs past the chunk"));
-    }
     // Channel id → (topic, dtype) for the channels of garmentflow's encoding.
     let mut channels: HashMap<u16, Option<(String, String)>> = HashMap::new();
     let mut out = Vec::new();
@@ -366,12 +366,6 @@ pub fn read_messages(bytes: &[u8], path: &Path) -> Result<Vec<Message>, InputErr
 
 /// The attachment called `name` in a recording's `bytes` (the recorder attaches `dataflow.yml`).
 pub fn read_attachment(bytes: &[u8], path: &Path, name: &str) -> Result<Option<Vec<u8>>, InputError> {
-    if !bytes.starts_with(mcap::MAGIC) {
-        return Err(InputError::new(path, "not an MCAP file (no MCAP magic at its start)"));
-    }
-    if !uncompressed_chunks_hold_their_records(bytes) {
-        return Err(InputError::new(path, "corrupt MCAP: a chunk's record runs past the chunk"));
-    }
     // Attachments lie outside chunks: those are passed over, not decompressed.
     let mut found = None;
     each_record(bytes, path, false, |record| {
