@@ -13,6 +13,10 @@ start_joints: [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0]  # where the simulated arm i
 table:
   centre: [0.55, 0.0]        # the rectangle the camera sees
   size: [0.9, 1.3]
+landing:                     # a scene counts only if every garment's region comes to rest (at its centroid)
+  min_radius: 0.25           # on the table above and this far (m, horizontally) from the arm's base axis:
+  max_radius: 0.65           # the ring where the UR5 (its IK) reaches every approach within 35° of vertical
+  max_drops: 20              # 3 cm above the table and the 0.4 m lift straight above; a garment landing elsewhere is dropped again
 peg: peg.yaml                # the post and the rod garments are hung on (stated once, there)
 gripper:
   finger_length: 0.05

@@ -255,6 +255,23 @@ impl SimCell {
         (0..self.garments[g].qpos.len()).map(|v| self.vertices_one(g, v)).collect()
     }
 
+    /// Puts every vertex of garment `g` at `positions`, at rest: scene set-up only (an operator
+    /// picking a garment up to lay or drop it again), not physics.
+    pub fn reposition_garment(&mut self, g: usize, positions: &[[f64; 3]]) -> Result<(), SimError> {
+        let n = self.garments.get(g).map(|garment| garment.qpos.len());
+        if n != Some(positions.len()) {
+            return Err(SimError::Command(format!(
+                "garment {g}: {} positions for {} vertices",
+                positions.len(),
+                n.map_or("no".into(), |n| n.to_string())
+            )));
+        }
+        for (v, p) in positions.iter().enumerate() {
+            self.set_vertex(g, v, *p, [0.0; 3]);
+        }
+        Ok(())
+    }
+
     fn set_vertex(&mut self, g: usize, v: usize, p: [f64; 3], velocity: [f64; 3]) {
         let garment = &self.garments[g];
         // A vertex body's three slide joints are its x, y, z.

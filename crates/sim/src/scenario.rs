@@ -12,7 +12,7 @@ use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::cell::{SimCell, SimError};
 use crate::garment::{GarmentSpec, LAYER_GAP};
-use crate::world::{CellLayout, PlacedGarment};
+use crate::world::{CellLayout, Landing, PlacedGarment};
 use garmentflow_types::rng::Rng;
 
 /// Which kind of scene.
@@ -41,6 +41,8 @@ pub const DROP_HEIGHT: f64 = 0.4;
 const HANG_TIME: f64 = 0.8;
 /// Simulated seconds for a scene to settle.
 const SETTLE_TIME: f64 = 1.5;
+/// Where garments are laid or dropped: the part of the table in front of the robot, clear of the peg.
+const DROP_AT: [f64; 2] = [0.55, 0.0];
 
 impl Kind {
     /// Parses `fd`, `cr1` … `cr4`.
@@ -114,54 +116,133 @@ impl Scenario {
 
     /// Builds and settles the scene; the arm waits at home with the gripper open.
     pub fn build(&self, layout: &CellLayout) -> Result<SimCell, SimError> {
+        self.build_counted(layout).map(|(cell, _)| cell)
+    }
+
+    /// [`Scenario::build`], and how many drops it took. With a landing zone in the layout, a
+    /// garment whose region comes to rest outside it is picked up and put down again — laid
+    /// anew (`fd`) or dropped again from its held point (`crN`, the other garments left where
+    /// they lie) — as an operator setting up the scene would, until every region is in the zone.
+    /// A scene that lands there at once is the seed's scene as it was before the zone existed.
+    pub fn build_counted(&self, layout: &CellLayout) -> Result<(SimCell, u32), SimError> {
         let mut rng = Rng::new(self.seed);
         let table_z = layout.table.z;
-        // Garments land in the part of the table in front of the robot, clear of the peg.
-        let (cx, cy) = (0.55, 0.0);
-        match self.kind {
+        let mut cell = match self.kind {
             Kind::Folded => {
-                let g = &self.garments[0];
-                let yaw = rng.range(-0.5, 0.5) + PI / 2.0;
-                let pose = Isometry3::from_parts(
-                    Translation3::new(cx + rng.range(-0.05, 0.05), cy + rng.range(-0.05, 0.05), table_z + 0.01),
-                    UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
-                );
-                let placed = place(g, &pose, Some(g.length * 0.3))?;
+                let placed = self.laid(&mut rng, table_z)?;
                 let mut cell = SimCell::new(layout.clone(), vec![placed])?;
                 cell.advance(SETTLE_TIME * 0.6);
-                Ok(cell)
+                cell
             }
             Kind::Crumpled(n) => {
-                let mut placed = Vec::with_capacity(n);
-                let mut holds = Vec::with_capacity(n);
-                for (i, g) in self.garments.iter().take(n).enumerate() {
-                    // Each garment starts flat and level, at its own height so that none start
-                    // interpenetrating; a random vertex is held at the drop height.
-                    let yaw = rng.range(-PI, PI);
-                    let (hx, hy) = (cx + rng.range(-0.08, 0.08), cy + rng.range(-0.08, 0.08));
-                    let pose = Isometry3::from_parts(
-                        Translation3::new(0.0, 0.0, table_z + DROP_HEIGHT + 0.05 * i as f64),
-                        UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
-                    );
-                    let mut p = place(g, &pose, None)?;
-                    let v = rng.below(p.start.len());
-                    let offset = [hx - p.start[v][0], hy - p.start[v][1]];
-                    for q in &mut p.start {
-                        q[0] += offset[0];
-                        q[1] += offset[1];
-                    }
-                    holds.push((i, v, [hx, hy, table_z + DROP_HEIGHT]));
-                    placed.push(p);
-                }
+                let drops = (0..n).map(|g| self.held(g, g, &mut rng, table_z)).collect::<Result<Vec<_>, _>>()?;
+                let (placed, holds): (Vec<_>, Vec<_>) = drops.into_iter().map(|(p, v, at)| (p, (v, at))).unzip();
                 let mut cell = SimCell::new(layout.clone(), placed)?;
-                for (i, v, at) in holds {
-                    cell.hold(i, v, at);
+                for (g, (v, at)) in holds.into_iter().enumerate() {
+                    cell.hold(g, v, at);
                 }
-                cell.advance(HANG_TIME);
-                cell.release_hand();
-                cell.advance(SETTLE_TIME);
-                Ok(cell)
+                Self::fall(&mut cell);
+                cell
             }
+        };
+        let Some(landing) = layout.landing else {
+            return Ok((cell, 1));
+        };
+        let mut drops = 1;
+        loop {
+            let strays: Vec<usize> = (0..cell.garments().len()).filter(|&g| !landed(&cell, g, &landing)).collect();
+            if strays.is_empty() {
+                return Ok((cell, drops));
+            }
+            if drops >= landing.max_drops {
+                return Err(SimError::Command(format!(
+                    "scene {} seed {}: after {drops} drops the region of garment {strays:?} still lies off the \
+                     table or outside {}–{} m of the arm's base axis (landing: in {})",
+                    self.kind.name(),
+                    self.seed,
+                    landing.min_radius,
+                    landing.max_radius,
+                    layout.source.display()
+                )));
+            }
+            match self.kind {
+                Kind::Folded => {
+                    let placed = self.laid(&mut rng, table_z)?;
+                    cell.reposition_garment(0, &placed.start)?;
+                    cell.advance(SETTLE_TIME * 0.6);
+                }
+                Kind::Crumpled(_) => {
+                    for (slot, &g) in strays.iter().enumerate() {
+                        let (placed, v, at) = self.held(g, slot, &mut rng, table_z)?;
+                        cell.reposition_garment(g, &placed.start)?;
+                        cell.hold(g, v, at);
+                    }
+                    Self::fall(&mut cell);
+                }
+            }
+            drops += 1;
         }
     }
+
+    /// The folded garment laid flat near the table's middle, at a random heading.
+    fn laid(&self, rng: &mut Rng, table_z: f64) -> Result<PlacedGarment, SimError> {
+        let g = &self.garments[0];
+        let yaw = rng.range(-0.5, 0.5) + PI / 2.0;
+        let pose = Isometry3::from_parts(
+            Translation3::new(DROP_AT[0] + rng.range(-0.05, 0.05), DROP_AT[1] + rng.range(-0.05, 0.05), table_z + 0.01),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+        );
+        place(g, &pose, Some(g.length * 0.3))
+    }
+
+    /// Garment `g` flat and level at height slot `slot` (so that garments dropped together do
+    /// not start interpenetrating), and a random vertex of it with the point it is held at, at the
+    /// drop height.
+    fn held(
+        &self,
+        g: usize,
+        slot: usize,
+        rng: &mut Rng,
+        table_z: f64,
+    ) -> Result<(PlacedGarment, usize, [f64; 3]), SimError> {
+        let yaw = rng.range(-PI, PI);
+        let (hx, hy) = (DROP_AT[0] + rng.range(-0.08, 0.08), DROP_AT[1] + rng.range(-0.08, 0.08));
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, table_z + DROP_HEIGHT + 0.05 * slot as f64),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+        );
+        let mut p = place(&self.garments[g], &pose, None)?;
+        let v = rng.below(p.start.len());
+        let offset = [hx - p.start[v][0], hy - p.start[v][1]];
+        for q in &mut p.start {
+            q[0] += offset[0];
+            q[1] += offset[1];
+        }
+        Ok((p, v, [hx, hy, table_z + DROP_HEIGHT]))
+    }
+
+    /// The held garments hang, are let go, and settle.
+    fn fall(cell: &mut SimCell) {
+        cell.advance(HANG_TIME);
+        cell.release_hand();
+        cell.advance(SETTLE_TIME);
+    }
+}
+
+/// Has garment `g`'s region come to rest, at its centroid, on the table the camera sees and in
+/// the landing zone's ring? (A garment without a region has nothing to reach.)
+fn landed(cell: &SimCell, g: usize, landing: &Landing) -> bool {
+    let table = &cell.layout.table;
+    let region = &cell.garments()[g].placed.mesh.region;
+    let vertices = cell.vertices(g);
+    let points: Vec<&[f64; 3]> = vertices.iter().zip(region).filter(|(_, r)| **r).map(|(v, _)| v).collect();
+    if points.is_empty() {
+        return true;
+    }
+    let n = points.len() as f64;
+    let (x, y, z) = points.iter().fold((0.0, 0.0, 0.0), |(x, y, z), p| (x + p[0] / n, y + p[1] / n, z + p[2] / n));
+    let on_table =
+        (x - table.centre[0]).abs() <= table.size[0] / 2.0 && (y - table.centre[1]).abs() <= table.size[1] / 2.0;
+    // Below the top: it slid off the table's edge.
+    z >= table.z - 0.005 && on_table && landing.in_reach(x, y)
 }

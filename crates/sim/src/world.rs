@@ -64,7 +64,29 @@ pub struct DepthNoise {
     pub edge_hole_step: f64,
 }
 
-/// The whole cell layout, as `config/sim.yaml` gives it.
+/// Where a scene's garments must come to rest for the scene to count (`landing:`): every
+/// garment's region, at its centroid, on the table the camera sees and inside the ring around the
+/// arm's base axis where the arm reaches every approach a grasp may take. An operator puts down
+/// again a garment that lands elsewhere; a scene whose region lies out of reach tests the cell's
+/// layout, not a grasp method.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Landing {
+    /// Nearest the base axis, metres (horizontal).
+    pub min_radius: f64,
+    /// Farthest from the base axis, metres (horizontal).
+    pub max_radius: f64,
+    /// Drops per scene (the first included) before the scene is refused.
+    pub max_drops: u32,
+}
+
+impl Landing {
+    /// Is the horizontal point `[x, y]` inside the ring?
+    pub fn in_reach(&self, x: f64, y: f64) -> bool {
+        (self.min_radius..=self.max_radius).contains(&x.hypot(y))
+    }
+}
+
 /// MuJoCo's constraint solver (both solve the same convex problem; they differ in cost).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -86,6 +108,7 @@ impl Solver {
     }
 }
 
+/// The whole cell layout, as `config/sim.yaml` gives it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellLayout {
     /// The file it came from (for messages).
@@ -103,6 +126,8 @@ pub struct CellLayout {
 
     /// The table.
     pub table: Table,
+    /// Where scenes must come to rest (None: anywhere, every first drop counts).
+    pub landing: Option<Landing>,
     /// The peg (`peg:`, `config/peg.yaml`: the hang check reads the same file).
     pub peg: Peg,
     /// The gripper.
@@ -157,6 +182,8 @@ struct RawLayout {
     peg_camera: Option<RawPegCamera>,
     start_joints: [f64; 6],
     table: Table,
+    #[serde(default)]
+    landing: Option<Landing>,
     peg: PathBuf,
     gripper: Gripper,
     noise: DepthNoise,
@@ -220,6 +247,18 @@ impl CellLayout {
         if raw.table.size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
             return Err(err("size", "table size must be two positive numbers".into()));
         }
+        if let Some(l) = &raw.landing {
+            if !(l.min_radius.is_finite()
+                && l.max_radius.is_finite()
+                && 0.0 <= l.min_radius
+                && l.min_radius < l.max_radius)
+            {
+                return Err(err("landing", "landing needs 0 ≤ min_radius < max_radius".into()));
+            }
+            if !(1..=100).contains(&l.max_drops) {
+                return Err(err("max_drops", format!("max_drops must be 1 to 100, not {}", l.max_drops)));
+            }
+        }
         if !(raw.region_relief.is_finite() && (0.0..=0.05).contains(&raw.region_relief)) {
             return Err(err("region_relief", format!("region_relief must be 0 to 0.05 m, not {}", raw.region_relief)));
         }
@@ -235,6 +274,7 @@ impl CellLayout {
             solver_iterations: raw.solver_iterations,
 
             table: raw.table,
+            landing: raw.landing,
             peg,
             gripper: raw.gripper,
             noise: raw.noise,
@@ -424,4 +464,29 @@ pub fn mjcf(layout: &CellLayout, garments: &[PlacedGarment]) -> String {
     let _ = writeln!(x, "  </actuator>");
     let _ = writeln!(x, "</mujoco>");
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with_landing(landing: &str) -> Result<CellLayout, InputError> {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/sim.yaml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let start = text.find("landing:").unwrap();
+        let end = text[start..].find("peg:").unwrap() + start;
+        CellLayout::from_yaml_str(&format!("{}{landing}\n{}", &text[..start], &text[end..]), &path)
+    }
+
+    #[test]
+    fn the_landing_zone_is_read_and_a_ring_that_is_not_one_is_refused() {
+        let l = with_landing("landing: {min_radius: 0.2, max_radius: 0.6, max_drops: 5}").unwrap();
+        assert_eq!(l.landing, Some(Landing { min_radius: 0.2, max_radius: 0.6, max_drops: 5 }));
+        assert!(l.landing.unwrap().in_reach(0.3, 0.3) && !l.landing.unwrap().in_reach(0.7, 0.0));
+        assert_eq!(with_landing("").unwrap().landing, None, "no zone: every first drop counts");
+        let inverted = with_landing("landing: {min_radius: 0.6, max_radius: 0.2, max_drops: 5}").unwrap_err();
+        assert!(inverted.to_string().contains("min_radius < max_radius"), "{inverted}");
+        let none = with_landing("landing: {min_radius: 0.2, max_radius: 0.6, max_drops: 0}").unwrap_err();
+        assert!(none.to_string().contains("max_drops must be 1 to 100"), "{none}");
+    }
 }

@@ -230,3 +230,53 @@ fn a_garment_laid_over_the_rod_hangs_on_it_and_one_dropped_beside_it_does_not() 
     let h = off.hang_outcome(0);
     assert!(!h.success && h.on_rod == 0 && h.lowest < 0.02 && h.raised < 0.2, "{h:?}");
 }
+
+/// The horizontal distance of garment `g`'s region centroid from the arm's base axis.
+fn region_radius(cell: &SimCell, g: usize) -> f64 {
+    let region = &cell.garments()[g].placed.mesh.region;
+    let points: Vec<[f64; 3]> = cell.vertices(g).into_iter().zip(region).filter(|(_, r)| **r).map(|(v, _)| v).collect();
+    let n = points.len() as f64;
+    let (x, y) = points.iter().fold((0.0, 0.0), |(x, y), p| (x + p[0] / n, y + p[1] / n));
+    x.hypot(y)
+}
+
+#[test]
+fn a_garment_landing_out_of_the_arms_reach_is_dropped_again_until_its_region_is_in_reach() {
+    let l = layout();
+    let zone = l.landing.expect("config/sim.yaml has a landing zone");
+    let anywhere = CellLayout { landing: None, ..l.clone() };
+    // Seed 3 of cr1: its first drop leaves the collar out of the zone.
+    let scene = Scenario::named("cr1", 3, None).unwrap();
+    let (first, once) = scene.build_counted(&anywhere).unwrap();
+    assert_eq!(once, 1, "without a zone every first drop counts");
+    let r = region_radius(&first, 0);
+    assert!(!zone.in_reach(r, 0.0), "the first drop's collar is {r:.2} m from the base, inside the zone");
+    let (cell, drops) = scene.build_counted(&l).unwrap();
+    assert!(drops > 1, "the stray garment was not dropped again");
+    let r = region_radius(&cell, 0);
+    assert!(zone.in_reach(r, 0.0), "after {drops} drops the collar is {r:.2} m from the base");
+    assert!(cell.vertices(0).iter().all(|p| p[2] > -0.01), "a vertex is under the table");
+    let (again, same) = scene.build_counted(&l).unwrap();
+    assert_eq!((again.vertices(0), same), (cell.vertices(0), drops), "redrops repeat from the seed");
+}
+
+#[test]
+fn a_scene_that_lands_in_reach_at_once_is_the_same_with_or_without_the_zone() {
+    let l = layout();
+    let anywhere = CellLayout { landing: None, ..l.clone() };
+    // Seed 1 of cr1 lands in the zone on its first drop.
+    let scene = Scenario::named("cr1", 1, None).unwrap();
+    let (cell, drops) = scene.build_counted(&l).unwrap();
+    assert_eq!(drops, 1);
+    assert_eq!(cell.vertices(0), scene.build(&anywhere).unwrap().vertices(0));
+}
+
+#[test]
+fn a_landing_zone_that_cannot_be_met_is_refused_with_the_scene_and_the_file() {
+    let l = layout();
+    let nowhere = garmentflow_sim::world::Landing { min_radius: 0.0, max_radius: 0.01, max_drops: 2 };
+    let err = Scenario::named("cr1", 1, None).unwrap().build(&CellLayout { landing: Some(nowhere), ..l }).err();
+    let message = err.expect("no garment lands within 1 cm of the base axis").to_string();
+    assert!(message.contains("cr1 seed 1") && message.contains("after 2 drops"), "{message}");
+    assert!(message.contains("sim.yaml"), "{message}");
+}

@@ -232,13 +232,24 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             print!("{}", cell.mjcf());
         }
         SimCommand::Scene { scene: s, output } => {
-            let cell = Scenario::named(&s.scenario, s.seed, s.garment.as_deref())?.build(&layout)?;
+            let (cell, drops) = Scenario::named(&s.scenario, s.seed, s.garment.as_deref())?.build_counted(&layout)?;
             let frame = render(&cell, &mut Rng::new(s.seed));
             copy_camera(&layout, output)?;
             write_frame(output, "000000", &frame)?;
             let state = serde_json::to_string(&cell.save()).map_err(|e| SimError::State(e.to_string()))?;
             std::fs::write(output.join("state.json"), state).map_err(|e| InputError::new(output, e.to_string()))?;
-            println!("scene {} seed {} written to {} (t = {:.2} s)", s.scenario, s.seed, output.display(), cell.time());
+            let redone = if drops > 1 {
+                format!(", dropped {drops} times: the earlier drops landed out of reach")
+            } else {
+                String::new()
+            };
+            println!(
+                "scene {} seed {} written to {} (t = {:.2} s{redone})",
+                s.scenario,
+                s.seed,
+                output.display(),
+                cell.time()
+            );
         }
         SimCommand::Scenes { output, garments, scenarios, seeds, first_seed, jobs } => {
             let specs = garment_specs(garments)?;
