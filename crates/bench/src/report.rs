@@ -502,6 +502,7 @@ settled.";
 pub fn page(
     records: &[TrialRecord],
     files: &[std::path::PathBuf],
+    earlier: &[(std::path::PathBuf, Vec<TrialRecord>)],
     charts: &[std::path::PathBuf],
     page: &Path,
 ) -> String {
@@ -518,6 +519,9 @@ pub fn page(
     let mut command = "garmentflow eval report".to_string();
     for f in files {
         command += &format!(" {}", f.display());
+    }
+    for (f, _) in earlier {
+        command += &format!(" --earlier {}", f.display());
     }
     if let Some(dir) = charts.first().and_then(|c| c.parent()) {
         command += &format!(" --charts {}", dir.display());
@@ -539,6 +543,21 @@ pub fn page(
                 c.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default(),
                 relative(c)
             );
+        }
+    }
+    if !earlier.is_empty() {
+        let _ = writeln!(
+            out,
+            "## Earlier steps\n\nThe same benchmarks before a change to the cell, newest first: how the \
+             trials both runs hold moved, then that run's own tables.\n"
+        );
+        for (f, before) in earlier.iter().rev() {
+            let _ = writeln!(out, "### Before: `{}`\n", f.display());
+            let _ = writeln!(out, "{}", compare(before, records));
+            // Its tables, a heading level down.
+            for line in markdown(before).lines() {
+                let _ = writeln!(out, "{}{line}", if line.starts_with('#') { "##" } else { "" });
+            }
         }
     }
     let _ = writeln!(out, "## Where the numbers come from\n");

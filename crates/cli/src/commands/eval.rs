@@ -161,6 +161,10 @@ enum What {
         /// Write the results page here (markdown: the tables, the charts, how to rerun).
         #[arg(long)]
         page: Option<PathBuf>,
+        /// Result files of an earlier step (the same benchmark before a change to the cell):
+        /// the page compares them with FILES and keeps their tables.
+        #[arg(long, requires = "page")]
+        earlier: Vec<PathBuf>,
     },
 }
 
@@ -287,7 +291,12 @@ fn benchmark(
     Ok(())
 }
 
-fn report_files(files: &[PathBuf], charts: Option<&Path>, page: Option<&Path>) -> Result<(), BenchError> {
+fn report_files(
+    files: &[PathBuf],
+    earlier: &[PathBuf],
+    charts: Option<&Path>,
+    page: Option<&Path>,
+) -> Result<(), BenchError> {
     let records = report::read_all(files)?;
     let tables = report::markdown(&records);
     print!("{tables}");
@@ -296,7 +305,9 @@ fn report_files(files: &[PathBuf], charts: Option<&Path>, page: Option<&Path>) -
         None => Vec::new(),
     };
     if let Some(page) = page {
-        let text = report::page(&records, files, &written, page);
+        let earlier =
+            earlier.iter().map(|f| Ok((f.clone(), read_records(f)?))).collect::<Result<Vec<_>, BenchError>>()?;
+        let text = report::page(&records, files, &earlier, &written, page);
         std::fs::write(page, text).map_err(|e| BenchError::Results {
             path: page.to_path_buf(),
             what: format!("cannot write: {e}"),
@@ -384,8 +395,8 @@ pub fn run(args: &EvalArgs) -> ExitCode {
             Ok(())
         })()
         .map_err(report_error),
-        What::Report { files, charts, page } => {
-            report_files(files, charts.as_deref(), page.as_deref()).map_err(report_error)
+        What::Report { files, charts, page, earlier } => {
+            report_files(files, earlier, charts.as_deref(), page.as_deref()).map_err(report_error)
         }
     };
     match result {
