@@ -493,6 +493,11 @@ video of human manipulation.
 - The virtual D435i's depth noise follows the sensor's published error model; colour is rendered \
 flat (no lighting, no texture).
 - Table II's scenes hold the catalogue's shirts; the paper used TS and S1 for grasping.
+- Garments are laid or dropped at one spot in front of the arm; one whose collar comes to rest off \
+the table, or outside the ring 0.25–0.65 m from the arm's base axis where the UR5 can take every \
+approach within 35° of vertical and lift 0.4 m straight up (`landing:` in `config/sim.yaml`), is \
+picked up and dropped again, as the paper's operators would have set the scene in the robot's \
+workspace (the earlier steps below are the scenes before that rule).
 - A grasp succeeds when the physics finds the collar's vertices held between the pads and lifted \
 to the lift height; a hang when a garment rests on the peg after the tree ends and the cloth has \
 settled.";
