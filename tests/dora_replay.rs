@@ -215,6 +215,33 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
         replayed.iter().all(|m| !m.topic.starts_with("camera/")),
         "the replayed node's outputs are not re-recorded"
     );
+    // The replay as a regression test: unchanged, every replayed output agrees with the recording…
+    let check = |extra: &[&str]| {
+        let _one_at_a_time = DORA.lock().unwrap_or_else(|e| e.into_inner());
+        let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+            .args(["replay", "run.mcap", "--replace", "camera", "--check", "--stop-after", "6s"])
+            .args(extra)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr))
+    };
+    let (code, text) = check(&[]);
+    assert_eq!(code, Some(0), "{text}");
+    assert!(text.contains("pose/grasp_pose: 3 frames agree") && text.contains("the recordings agree on"), "{text}");
+    assert!(dir.join("out/run.replay.mcap").exists(), "the checked replay is kept under out/");
+    // …and one changed parameter (the pre-grasp 6 cm back instead of 5) fails, naming the topic and frame.
+    let collar = repo().join("config/regions/collar.yaml");
+    let profile = std::fs::read_to_string(&collar).unwrap().replace("pre_grasp_offset: 0.05", "pre_grasp_offset: 0.06");
+    std::fs::write(dir.join("changed.yaml"), profile).unwrap();
+    let changed = std::fs::read_to_string(&plain)
+        .unwrap()
+        .replace(&collar.display().to_string(), &dir.join("changed.yaml").display().to_string());
+    std::fs::write(dir.join("changed.yml"), changed).unwrap();
+    let (code, text) = check(&["--dataflow", "changed.yml"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("pose/grasp_pose: 3 of 3 frames differ") && text.contains("first at frame 0"), "{text}");
+    assert!(text.contains("surface-variation/grasp_region: 3 frames agree"), "the stages before the pose agree: {text}");
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -27,8 +27,11 @@ enum Command {
     Node(Box<commands::node::NodeArgs>),
     /// Run a dataflow with a recorder of its outputs added (an MCAP file).
     Record(commands::recording::RecordArgs),
-    /// Run a dataflow with one node replaced by its recorded outputs.
+    /// Run a dataflow with one node replaced by its recorded outputs (`--check`: compare the
+    /// replayed run with the recording).
     Replay(commands::recording::ReplayArgs),
+    /// Compare two recordings topic by topic and frame by frame; exit 1 on any difference.
+    Compare(commands::recording::CompareArgs),
     /// Check behaviour-tree files and print the node palette for Groot2.
     Tree(commands::tree::TreeArgs),
     /// Run a protocol peer (UR controller, gripper firmware) to try the drivers without hardware.
@@ -58,6 +61,7 @@ fn main() -> ExitCode {
         Command::Node(args) => commands::node::run(&args),
         Command::Record(args) => commands::recording::record(&args),
         Command::Replay(args) => commands::recording::replay(&args),
+        Command::Compare(args) => commands::recording::compare(&args),
         Command::Tree(args) => commands::tree::run(&args),
         Command::Peer(args) => commands::peer::run(&args),
         Command::Latency(args) => commands::latency::run(&args),

@@ -6,6 +6,8 @@
 //! the values little-endian. Log time is the receive time in nanoseconds; the dataflow YAML, when
 //! given, is attached as `dataflow.yml`. Chunks are zstd-compressed.
 
+pub mod compare;
+
 use std::collections::HashMap;
 use std::fs::File;
 use std::io::{BufWriter, Read};

@@ -1,11 +1,13 @@
 //! `garmentflow record` and `garmentflow replay`: write a modified dataflow (a recorder added, or
-//! a node replaced by its recording) next to the original and run it with the dora CLI.
+//! a node replaced by its recording) next to the original and run it with the dora CLI;
+//! `garmentflow compare` (and `replay --check`): two recordings compared frame by frame.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
 use clap::Args;
 use garmentflow_nodes::recording::read_attachment;
+use garmentflow_recording::compare::{compare as compare_recordings, Comparison, Tolerance};
 use serde_yaml::{Mapping, Value};
 
 /// Arguments of `garmentflow record`.
@@ -41,6 +43,62 @@ pub struct ReplayArgs {
     /// Passed to `dora run --stop-after` (e.g. 30s).
     #[arg(long)]
     stop_after: Option<String>,
+    /// After the run, compare every output of the replayed nodes that the recording holds with
+    /// the recording, frame by frame, and exit 1 on any difference (a missing frame included).
+    /// The replayed run is recorded to --output, or to out/<recording>.replay.mcap.
+    #[arg(long)]
+    check: bool,
+    #[command(flatten)]
+    tolerance: ToleranceArgs,
+}
+
+/// How close values must be to agree.
+#[derive(Args)]
+pub struct ToleranceArgs {
+    /// The largest absolute difference between two values that still agrees, for every topic
+    /// (default: exact).
+    #[arg(long, default_value_t = 0.0)]
+    tolerance: f64,
+    /// One topic's own tolerance, `node/output=VALUE` (repeatable), e.g.
+    /// `pose/grasp_pose=1e-9`.
+    #[arg(long = "tolerance-of", value_parser = topic_tolerance)]
+    tolerance_of: Vec<(String, f64)>,
+}
+
+fn topic_tolerance(s: &str) -> Result<(String, f64), String> {
+    let (topic, value) = s.split_once('=').ok_or_else(|| format!("`{s}` is not node/output=VALUE"))?;
+    let value: f64 = value.parse().map_err(|_| format!("`{value}` is not a number"))?;
+    if !(value.is_finite() && value >= 0.0) || !topic.contains('/') {
+        return Err(format!("`{s}`: a topic node/output and a tolerance ≥ 0"));
+    }
+    Ok((topic.to_string(), value))
+}
+
+impl ToleranceArgs {
+    fn tolerance(&self) -> Result<Tolerance, String> {
+        if !(self.tolerance.is_finite() && self.tolerance >= 0.0) {
+            return Err(format!("--tolerance must be a number ≥ 0, not {}", self.tolerance));
+        }
+        Ok(Tolerance {
+            default: self.tolerance,
+            topics: self.tolerance_of.iter().cloned().collect(),
+            ..Tolerance::default()
+        })
+    }
+}
+
+/// Arguments of `garmentflow compare`.
+#[derive(Args)]
+pub struct CompareArgs {
+    /// The recording that is right (e.g. a run recorded before a change).
+    expected: PathBuf,
+    /// The recording to check against it (e.g. `replay --output` after the change).
+    got: PathBuf,
+    /// Only these topics (`node/output`, repeatable); default: every topic of either recording.
+    #[arg(long = "topic")]
+    topics: Vec<String>,
+    #[command(flatten)]
+    tolerance: ToleranceArgs,
 }
 
 fn fail(message: impl std::fmt::Display) -> ExitCode {
@@ -101,12 +159,19 @@ fn recorder_node(output: &Path, dataflow: Option<&Path>, topics: &[String]) -> V
 }
 
 fn write_and_run(doc: &Value, path: &Path, stop_after: Option<&str>) -> ExitCode {
+    match run_written(doc, path, stop_after) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => fail(e),
+    }
+}
+
+fn run_written(doc: &Value, path: &Path, stop_after: Option<&str>) -> Result<(), String> {
     let text = match serde_yaml::to_string(doc) {
         Ok(t) => format!("# written by garmentflow: edit the original, not this file\n{t}"),
-        Err(e) => return fail(e),
+        Err(e) => return Err(e.to_string()),
     };
     if let Err(e) = std::fs::write(path, text) {
-        return fail(format!("{}: cannot write: {e}", path.display()));
+        return Err(format!("{}: cannot write: {e}", path.display()));
     }
     eprintln!("running {}", path.display());
     let mut cmd = Command::new("dora");
@@ -115,9 +180,9 @@ fn write_and_run(doc: &Value, path: &Path, stop_after: Option<&str>) -> ExitCode
         cmd.args(["--stop-after", s]);
     }
     match cmd.status() {
-        Ok(status) if status.success() => ExitCode::SUCCESS,
-        Ok(status) => fail(format!("dora run exited with {status}")),
-        Err(e) => fail(format!("cannot run the dora CLI ({e}); install it with ./run setup")),
+        Ok(status) if status.success() => Ok(()),
+        Ok(status) => Err(format!("dora run exited with {status}")),
+        Err(e) => Err(format!("cannot run the dora CLI ({e}); install it with ./run setup")),
     }
 }
 
@@ -173,12 +238,86 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     replacement.insert("inputs".into(), Value::Mapping(inputs));
     replacement.insert("outputs".into(), outputs);
     *node = Value::Mapping(replacement);
-    if let Some(out) = &args.output {
-        let topics: Vec<String> =
-            all_outputs(&doc).into_iter().filter(|t| !t.starts_with(&format!("{}/", args.replace))).collect();
-        nodes(&mut doc).push(recorder_node(out, None, &topics));
-    }
+    let tolerance = match args.tolerance.tolerance() {
+        Ok(t) => t,
+        Err(e) => return fail(e),
+    };
     let stem = args.recording.file_stem().unwrap_or_default().to_string_lossy();
+    let output = match (&args.output, args.check) {
+        (Some(out), _) => Some(out.clone()),
+        (None, true) => {
+            if let Err(e) = std::fs::create_dir_all("out") {
+                return fail(format!("out/: cannot create: {e}"));
+            }
+            Some(PathBuf::from(format!("out/{stem}.replay.mcap")))
+        }
+        (None, false) => None,
+    };
+    let replayed: Vec<String> =
+        all_outputs(&doc).into_iter().filter(|t| !t.starts_with(&format!("{}/", args.replace))).collect();
+    if let Some(out) = &output {
+        nodes(&mut doc).push(recorder_node(out, None, &replayed));
+    }
     let written = beside.with_file_name(format!("{stem}.replay.yml"));
-    write_and_run(&doc, &written, args.stop_after.as_deref())
+    if let Err(e) = run_written(&doc, &written, args.stop_after.as_deref()) {
+        return fail(e);
+    }
+    match (&output, args.check) {
+        (Some(out), true) => check(&args.recording, out, Topics::HeldOf(&replayed), &tolerance),
+        _ => ExitCode::SUCCESS,
+    }
+}
+
+/// Which topics a check compares.
+enum Topics<'a> {
+    /// Every topic either recording holds.
+    All,
+    /// These.
+    Only(&'a [String]),
+    /// Those of these the expected recording holds (a replay checks what was recorded).
+    HeldOf(&'a [String]),
+}
+
+/// Compares `got` with `expected`, prints the comparison, and exits 1 on any difference.
+fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> ExitCode {
+    let read = |p: &Path| {
+        garmentflow_recording::read_file(p).and_then(|bytes| garmentflow_recording::read_messages(&bytes, p))
+    };
+    let (e, g) = match (read(expected), read(got)) {
+        (Ok(e), Ok(g)) => (e, g),
+        (Err(err), _) | (_, Err(err)) => return fail(err),
+    };
+    let topics: Option<Vec<String>> = match topics {
+        Topics::All => None,
+        Topics::Only(list) => Some(list.to_vec()),
+        Topics::HeldOf(list) => {
+            let held: std::collections::BTreeSet<&str> = e.iter().map(|m| m.topic.as_str()).collect();
+            let kept: Vec<String> = list.iter().filter(|t| held.contains(t.as_str())).cloned().collect();
+            if kept.is_empty() {
+                return fail(format!(
+                    "{}: the recording holds no output of the replayed nodes: nothing to check (record them: \
+                     garmentflow record without --topic records every output)",
+                    expected.display()
+                ));
+            }
+            Some(kept)
+        }
+    };
+    let comparison: Comparison = compare_recordings(&e, &g, topics.as_deref(), tolerance);
+    println!("{} against {}:\n{comparison}", got.display(), expected.display());
+    if comparison.agrees() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+/// `garmentflow compare`.
+pub fn compare(args: &CompareArgs) -> ExitCode {
+    let tolerance = match args.tolerance.tolerance() {
+        Ok(t) => t,
+        Err(e) => return fail(e),
+    };
+    let topics = if args.topics.is_empty() { Topics::All } else { Topics::Only(&args.topics) };
+    check(&args.expected, &args.got, topics, &tolerance)
 }
