@@ -241,7 +241,10 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     let (code, text) = check(&["--dataflow", "changed.yml"]);
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("pose/grasp_pose: 3 of 3 frames differ") && text.contains("first at frame 0"), "{text}");
-    assert!(text.contains("surface-variation/grasp_region: 3 frames agree"), "the stages before the pose agree: {text}");
+    assert!(
+        text.contains("surface-variation/grasp_region: 3 frames agree"),
+        "the stages before the pose agree: {text}"
+    );
     std::fs::remove_dir_all(dir).ok();
 }
 

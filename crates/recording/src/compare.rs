@@ -117,10 +117,11 @@ fn frame_difference(expected: &Array, got: &Array, tolerance: f64) -> Option<Dif
     }
     // NaN agrees with NaN: an absent value (e.g. no grasp) recorded the same way twice.
     let same = |a: f64, b: f64| (a.is_nan() && b.is_nan()) || (a - b).abs() <= tolerance || a == b;
-    e.iter()
-        .zip(&g)
-        .position(|(&a, &b)| !same(a, b))
-        .map(|index| Difference::Value { index, expected: e[index], got: g[index] })
+    e.iter().zip(&g).position(|(&a, &b)| !same(a, b)).map(|index| Difference::Value {
+        index,
+        expected: e[index],
+        got: g[index],
+    })
 }
 
 /// Do two JSON values agree, numbers within `tolerance`?
@@ -147,12 +148,18 @@ fn metadata_difference(expected: &[u8], got: &[u8], tolerance: &Tolerance, tol: 
         (Ok(e), Ok(g)) => (e, g),
         _ if expected == got => return None,
         (e, g) => {
-            let text = |r: Result<_, serde_json::Error>| Some(r.map_or_else(|e| format!("not JSON: {e}"), |_| "JSON".into()));
-            return Some(Difference::Metadata { key: "(all)".into(), expected: text(e.map(|_| ())), got: text(g.map(|_| ())) });
+            let text =
+                |r: Result<_, serde_json::Error>| Some(r.map_or_else(|e| format!("not JSON: {e}"), |_| "JSON".into()));
+            return Some(Difference::Metadata {
+                key: "(all)".into(),
+                expected: text(e.map(|_| ())),
+                got: text(g.map(|_| ())),
+            });
         }
     };
-    let keys: BTreeSet<&String> = e.keys().chain(g.keys()).filter(|k| !tolerance.ignored_metadata.contains(*k)).collect();
-    keys.into_iter().find_map(|key| {
+    let keys: BTreeSet<&String> =
+        e.keys().chain(g.keys()).filter(|k| !tolerance.ignored_metadata.contains(*k)).collect();
+    let first = keys.into_iter().find_map(|key| {
         let (a, b) = (e.get(key), g.get(key));
         let agree = match (a, b) {
             (Some(a), Some(b)) => json_agrees(a, b, tol),
@@ -163,22 +170,25 @@ fn metadata_difference(expected: &[u8], got: &[u8], tolerance: &Tolerance, tol: 
             expected: a.map(|v| v.to_string()),
             got: b.map(|v| v.to_string()),
         })
-    })
+    });
+    first
+}
+
+/// Each topic's frames, in log order (a recorder writes them as they come; equal times keep the
+/// file's order).
+fn by_topic(messages: &[Message]) -> BTreeMap<String, Vec<&Message>> {
+    let mut map: BTreeMap<String, Vec<&Message>> = BTreeMap::new();
+    for m in messages {
+        map.entry(m.topic.clone()).or_default().push(m);
+    }
+    for frames in map.values_mut() {
+        frames.sort_by_key(|m| m.log_time);
+    }
+    map
 }
 
 /// Compares `got` with `expected` on `topics` (None: every topic either recording holds).
 pub fn compare(expected: &[Message], got: &[Message], topics: Option<&[String]>, tolerance: &Tolerance) -> Comparison {
-    let by_topic = |messages: &[Message]| {
-        let mut map: BTreeMap<String, Vec<&Message>> = BTreeMap::new();
-        for m in messages {
-            map.entry(m.topic.clone()).or_default().push(m);
-        }
-        // Frames in log order (a recorder writes them as they come; equal times keep file order).
-        for frames in map.values_mut() {
-            frames.sort_by_key(|m| m.log_time);
-        }
-        map
-    };
     let (e, g) = (by_topic(expected), by_topic(got));
     let names: BTreeSet<String> = match topics {
         Some(list) => list.iter().cloned().collect(),
@@ -305,7 +315,8 @@ mod tests {
     #[test]
     fn a_dropped_frame_and_an_extra_one_are_differences() {
         let full = run();
-        let dropped: Vec<Message> = full.iter().filter(|m| !(m.topic == "segmenter/mask" && m.log_time == 10)).cloned().collect();
+        let dropped: Vec<Message> =
+            full.iter().filter(|m| !(m.topic == "segmenter/mask" && m.log_time == 10)).cloned().collect();
         let c = compare(&full, &dropped, None, &Tolerance::default());
         let mask = c.topics.iter().find(|t| t.topic == "segmenter/mask").unwrap();
         assert_eq!((mask.expected, mask.got), (3, 2));
@@ -325,14 +336,17 @@ mod tests {
     fn metadata_is_compared_except_the_send_times() {
         let with = |pre: f64, sent: u64| {
             let mut m = message("pose/grasp_pose", 0, Array::F64(vec![1.0]));
-            m.metadata_json = format!(r#"{{"pre_grasp":{{"ListFloat":[0.1,{pre}]}},"sent_ns":{{"Integer":{sent}}}}}"#).into_bytes();
+            m.metadata_json =
+                format!(r#"{{"pre_grasp":{{"ListFloat":[0.1,{pre}]}},"sent_ns":{{"Integer":{sent}}}}}"#).into_bytes();
             vec![m]
         };
         assert!(compare(&with(0.2, 1), &with(0.2, 99), None, &Tolerance::default()).agrees(), "send times differ");
         let c = compare(&with(0.2, 1), &with(0.25, 1), None, &Tolerance::default());
         assert!(matches!(&c.topics[0].first, Some((0, Difference::Metadata { key, .. })) if key == "pre_grasp"), "{c}");
         assert!(c.to_string().contains("metadata `pre_grasp` is {\"ListFloat\":[0.1,0.25]}"), "{c}");
-        assert!(compare(&with(0.2, 1), &with(0.25, 1), None, &Tolerance { default: 0.1, ..Default::default() }).agrees());
+        assert!(
+            compare(&with(0.2, 1), &with(0.25, 1), None, &Tolerance { default: 0.1, ..Default::default() }).agrees()
+        );
     }
 
     #[test]
