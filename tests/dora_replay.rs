@@ -219,7 +219,7 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     let check = |extra: &[&str]| {
         let _one_at_a_time = DORA.lock().unwrap_or_else(|e| e.into_inner());
         let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
-            .args(["replay", "run.mcap", "--replace", "camera", "--check", "--stop-after", "6s"])
+            .args(["replay", "run.mcap", "--replace", "camera", "--check", "--speed", "0.5", "--stop-after", "6s"])
             .args(extra)
             .current_dir(&dir)
             .output()
@@ -245,6 +245,10 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
         text.contains("surface-variation/grasp_region: 3 frames agree"),
         "the stages before the pose agree: {text}"
     );
+    // A mistyped topic compares nothing: the check cannot run (2), it does not pass.
+    let (code, text) = check(&["--topic", "pose/grasp_poses"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("pose/grasp_poses"), "{text}");
     std::fs::remove_dir_all(dir).ok();
 }
 

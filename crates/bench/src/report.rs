@@ -471,6 +471,25 @@ mod tests {
     }
 
     #[test]
+    fn the_page_keeps_earlier_steps_newest_first_with_how_the_trials_moved() {
+        let now: Vec<TrialRecord> = (1..=4).map(|s| trial("ours", "fd", s, true)).collect();
+        let first: Vec<TrialRecord> = (1..=4).map(|s| trial("ours", "fd", s, s == 1)).collect();
+        let second: Vec<TrialRecord> = (1..=4).map(|s| trial("ours", "fd", s, s <= 2)).collect();
+        let earlier = vec![("steps/first.jsonl".into(), first), ("steps/second.jsonl".into(), second)];
+        let text = page(&now, &["now.jsonl".into()], &earlier, &[], Path::new("docs/results.md"));
+        assert!(
+            text.contains("eval report now.jsonl --earlier steps/first.jsonl --earlier steps/second.jsonl"),
+            "the page's command reproduces it: {text}"
+        );
+        let (second_at, first_at) =
+            (text.find("### Before: `steps/second.jsonl`"), text.find("### Before: `steps/first.jsonl`"));
+        assert!(second_at.is_some() && second_at < first_at, "newest first: {text}");
+        assert!(text.contains("4 trials in both: 2 agree (50 %); 2 failure → success"), "{text}");
+        // The earlier tables sit a heading level below their step.
+        assert!(text.contains("#### Table II: grasping") && text.contains("##### Perception"), "{text}");
+    }
+
+    #[test]
     fn charts_are_written_as_png() {
         let dir = std::env::temp_dir().join(format!("gf-charts-{}", std::process::id()));
         let records: Vec<TrialRecord> =
@@ -494,10 +513,10 @@ video of human manipulation.
 flat (no lighting, no texture).
 - Table II's scenes hold the catalogue's shirts; the paper used TS and S1 for grasping.
 - Garments are laid or dropped at one spot in front of the arm; one whose collar comes to rest off \
-the table, or outside the ring 0.25–0.65 m from the arm's base axis where the UR5 can take every \
-approach within 35° of vertical and lift 0.4 m straight up (`landing:` in `config/sim.yaml`), is \
-picked up and dropped again, as the paper's operators would have set the scene in the robot's \
-workspace (the earlier steps below are the scenes before that rule).
+the table, or outside the ring around the arm's base where the UR5 can take every steep approach \
+and the lift (`landing:` in `config/sim.yaml`), is picked up and dropped again, as the paper's \
+operators would have set the scene in the robot's workspace (the earlier steps below are the \
+scenes before that rule).
 - A grasp succeeds when the physics finds the collar's vertices held between the pads and lifted \
 to the lift height; a hang when a garment rests on the peg after the tree ends and the cloth has \
 settled.";

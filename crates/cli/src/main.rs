@@ -30,7 +30,8 @@ enum Command {
     /// Run a dataflow with one node replaced by its recorded outputs (`--check`: compare the
     /// replayed run with the recording).
     Replay(commands::recording::ReplayArgs),
-    /// Compare two recordings topic by topic and frame by frame; exit 1 on any difference.
+    /// Compare two recordings topic by topic and frame by frame; exit 1 on any difference, 2
+    /// when they cannot be compared.
     Compare(commands::recording::CompareArgs),
     /// Check behaviour-tree files and print the node palette for Groot2.
     Tree(commands::tree::TreeArgs),

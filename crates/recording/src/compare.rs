@@ -98,6 +98,16 @@ impl Comparison {
     pub fn agrees(&self) -> bool {
         self.topics.iter().all(|t| t.differing == 0)
     }
+
+    /// Frames compared, over every topic.
+    pub fn frames(&self) -> usize {
+        self.topics.iter().map(|t| t.expected.max(t.got)).sum()
+    }
+
+    /// Topics asked for that neither recording holds (a mistyped name compares nothing).
+    pub fn absent(&self) -> Vec<&str> {
+        self.topics.iter().filter(|t| t.expected == 0 && t.got == 0).map(|t| t.topic.as_str()).collect()
+    }
 }
 
 /// The values of a frame as f64, with their dtype name (every stored dtype converts exactly).
@@ -128,9 +138,11 @@ fn frame_difference(expected: &Array, got: &Array, tolerance: f64) -> Option<Dif
 fn json_agrees(a: &serde_json::Value, b: &serde_json::Value, tolerance: f64) -> bool {
     use serde_json::Value;
     match (a, b) {
+        // Integers (frame counters, nanosecond times) exactly: an f64 holds them only to 2⁵³.
+        (Value::Number(x), Value::Number(y)) if !(x.is_f64() || y.is_f64()) => x == y,
         (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
             (Some(x), Some(y)) => x == y || (x - y).abs() <= tolerance,
-            _ => x == y,
+            _ => false,
         },
         (Value::Array(x), Value::Array(y)) => {
             x.len() == y.len() && x.iter().zip(y).all(|(x, y)| json_agrees(x, y, tolerance))
@@ -347,6 +359,20 @@ mod tests {
         assert!(
             compare(&with(0.2, 1), &with(0.25, 1), None, &Tolerance { default: 0.1, ..Default::default() }).agrees()
         );
+    }
+
+    #[test]
+    fn integers_in_metadata_are_compared_exactly_and_absent_topics_are_named() {
+        let stamped = |t: u64| {
+            let mut m = message("camera/depth", 0, Array::U16(vec![700]));
+            m.metadata_json = format!(r#"{{"timestamp":{{"Integer":{t}}}}}"#).into_bytes();
+            vec![m]
+        };
+        // 2⁵⁴ + 1 and 2⁵⁴ are the same f64.
+        let (a, b) = (1u64 << 54, (1u64 << 54) + 1);
+        assert!(!compare(&stamped(a), &stamped(b), None, &Tolerance { default: 0.5, ..Default::default() }).agrees());
+        let c = compare(&stamped(a), &stamped(a), Some(&["camera/dpeth".to_string()]), &Tolerance::default());
+        assert_eq!((c.absent(), c.frames()), (vec!["camera/dpeth"], 0));
     }
 
     #[test]

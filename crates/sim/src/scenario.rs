@@ -4,6 +4,9 @@
 //! - `cr1` … `cr4`: one to four garments, each held by a random point 0.4 m above the table and
 //!   dropped, crumpling as they land (on each other).
 //!
+//! With a landing zone in the layout (`landing:`), a garment whose region comes to rest outside
+//! it is put down again (laid anew, or dropped again) until every region is in the arm's reach.
+//!
 //! A scene is built once and saved; every grasp method is then tried from the same saved state.
 
 use std::f64::consts::PI;
@@ -155,11 +158,10 @@ impl Scenario {
                 return Ok((cell, drops));
             }
             if drops >= landing.max_drops {
+                let which = strays.iter().map(|g| self.garments[*g].name.as_str()).collect::<Vec<_>>().join(", ");
                 return Err(SimError::Command(format!(
-                    "scene {} seed {}: after {drops} drops the region of garment {strays:?} still lies off the \
-                     table or outside {}–{} m of the arm's base axis (landing: in {})",
-                    self.kind.name(),
-                    self.seed,
+                    "put down {drops} time(s), the region of {which} still lies off the table or outside \
+                     {}–{} m of the arm's base axis (landing: in {})",
                     landing.min_radius,
                     landing.max_radius,
                     layout.source.display()
@@ -240,9 +242,9 @@ fn landed(cell: &SimCell, g: usize, landing: &Landing) -> bool {
         return true;
     }
     let n = points.len() as f64;
-    let (x, y, z) = points.iter().fold((0.0, 0.0, 0.0), |(x, y, z), p| (x + p[0] / n, y + p[1] / n, z + p[2] / n));
+    let (x, y) = points.iter().fold((0.0, 0.0), |(x, y), p| (x + p[0] / n, y + p[1] / n));
+    // The contact plane is unbounded: off the table means off the rectangle the camera sees.
     let on_table =
         (x - table.centre[0]).abs() <= table.size[0] / 2.0 && (y - table.centre[1]).abs() <= table.size[1] / 2.0;
-    // Below the top: it slid off the table's edge.
-    z >= table.z - 0.005 && on_table && landing.in_reach(x, y)
+    on_table && landing.in_reach(x, y)
 }

@@ -253,7 +253,10 @@ impl CellLayout {
                 && 0.0 <= l.min_radius
                 && l.min_radius < l.max_radius)
             {
-                return Err(err("landing", "landing needs 0 ≤ min_radius < max_radius".into()));
+                return Err(err(
+                    "landing",
+                    format!("landing needs 0 ≤ min_radius < max_radius, not {} and {}", l.min_radius, l.max_radius),
+                ));
             }
             if !(1..=100).contains(&l.max_drops) {
                 return Err(err("max_drops", format!("max_drops must be 1 to 100, not {}", l.max_drops)));

@@ -264,11 +264,48 @@ fn a_garment_landing_out_of_the_arms_reach_is_dropped_again_until_its_region_is_
 fn a_scene_that_lands_in_reach_at_once_is_the_same_with_or_without_the_zone() {
     let l = layout();
     let anywhere = CellLayout { landing: None, ..l.clone() };
-    // Seed 1 of cr1 lands in the zone on its first drop.
-    let scene = Scenario::named("cr1", 1, None).unwrap();
-    let (cell, drops) = scene.build_counted(&l).unwrap();
-    assert_eq!(drops, 1);
-    assert_eq!(cell.vertices(0), scene.build(&anywhere).unwrap().vertices(0));
+    // These land in the zone on their first drop (one garment laid, one dropped, three dropped
+    // together from their height slots).
+    for (name, seed) in [("fd", 1), ("cr1", 1), ("cr3", 10)] {
+        let scene = Scenario::named(name, seed, None).unwrap();
+        let (cell, drops) = scene.build_counted(&l).unwrap();
+        assert_eq!(drops, 1, "{name} seed {seed}");
+        let free = scene.build(&anywhere).unwrap();
+        for g in 0..cell.garments().len() {
+            assert_eq!(cell.vertices(g), free.vertices(g), "{name} seed {seed} garment {g}");
+        }
+    }
+}
+
+#[test]
+fn the_landing_ring_is_where_the_arm_takes_every_steep_approach_and_the_lift() {
+    // config/sim.yaml's claim, checked with the arm's IK: at each radius of the ring, every
+    // azimuth, every approach within 35° of vertical 3 cm above the table, and the tool pointing
+    // down 0.4 m above that.
+    use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion};
+    use std::f64::consts::PI;
+    let l = layout();
+    let zone = l.landing.unwrap();
+    let limits = [(-2.0 * PI, 2.0 * PI); 6];
+    let reaches = |p: Vector3<f64>, tilt: f64, toward: f64| {
+        let axis = Unit::new_normalize(Vector3::new(toward.cos(), toward.sin(), 0.0));
+        let down = UnitQuaternion::from_euler_angles(PI, 0.0, 0.0);
+        let tool = Isometry3::from_parts(Translation3::from(p), UnitQuaternion::from_axis_angle(&axis, tilt) * down);
+        let flange = tool * Translation3::new(0.0, 0.0, -l.gripper.tool_length);
+        garmentflow_motion::UrModel::UR5.nearest(&flange, &l.start_joints, &limits).is_some()
+    };
+    for k in 0..=4 {
+        let r = zone.min_radius + (zone.max_radius - zone.min_radius) * k as f64 / 4.0;
+        for a in 0..24 {
+            let az = a as f64 * PI / 12.0;
+            let p = Vector3::new(r * az.cos(), r * az.sin(), l.table.z + 0.03);
+            for t in 0..8 {
+                let toward = t as f64 * PI / 4.0;
+                assert!(reaches(p, 35f64.to_radians(), toward), "r {r:.2} azimuth {az:.2}: a 35° approach");
+            }
+            assert!(reaches(p + Vector3::new(0.0, 0.0, 0.4), 0.0, 0.0), "r {r:.2} azimuth {az:.2}: the lift");
+        }
+    }
 }
 
 #[test]
@@ -277,6 +314,6 @@ fn a_landing_zone_that_cannot_be_met_is_refused_with_the_scene_and_the_file() {
     let nowhere = garmentflow_sim::world::Landing { min_radius: 0.0, max_radius: 0.01, max_drops: 2 };
     let err = Scenario::named("cr1", 1, None).unwrap().build(&CellLayout { landing: Some(nowhere), ..l }).err();
     let message = err.expect("no garment lands within 1 cm of the base axis").to_string();
-    assert!(message.contains("cr1 seed 1") && message.contains("after 2 drops"), "{message}");
+    assert!(message.contains("put down 2 time(s)"), "{message}");
     assert!(message.contains("sim.yaml"), "{message}");
 }

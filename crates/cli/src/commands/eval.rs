@@ -161,8 +161,8 @@ enum What {
         /// Write the results page here (markdown: the tables, the charts, how to rerun).
         #[arg(long)]
         page: Option<PathBuf>,
-        /// Result files of an earlier step (the same benchmark before a change to the cell):
-        /// the page compares them with FILES and keeps their tables.
+        /// Result files of earlier steps (the same benchmark before a change to the cell),
+        /// oldest first: the page compares each with FILES and keeps its tables, newest first.
         #[arg(long, requires = "page")]
         earlier: Vec<PathBuf>,
     },

@@ -43,11 +43,19 @@ pub struct ReplayArgs {
     /// Passed to `dora run --stop-after` (e.g. 30s).
     #[arg(long)]
     stop_after: Option<String>,
-    /// After the run, compare every output of the replayed nodes that the recording holds with
-    /// the recording, frame by frame, and exit 1 on any difference (a missing frame included).
-    /// The replayed run is recorded to --output, or to out/<recording>.replay.mcap.
+    /// The replay's timing: 1 as recorded, 0.5 half speed (slower replays leave dora's queues
+    /// room; a regression test replays at 0.5).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// After the run, compare the outputs of the nodes downstream of the replaced one that the
+    /// recording holds with the recording, frame by frame: exit 1 on any difference (a missing
+    /// frame included), 2 when the check cannot run. The replayed run is recorded to --output,
+    /// or to out/<recording>.replay.mcap.
     #[arg(long)]
     check: bool,
+    /// With --check: only these outputs (`node/output`, repeatable).
+    #[arg(long = "topic", requires = "check")]
+    topics: Vec<String>,
     #[command(flatten)]
     tolerance: ToleranceArgs,
 }
@@ -55,8 +63,8 @@ pub struct ReplayArgs {
 /// How close values must be to agree.
 #[derive(Args)]
 pub struct ToleranceArgs {
-    /// The largest absolute difference between two values that still agrees, for every topic
-    /// (default: exact).
+    /// The largest absolute difference between two values (and two floats of metadata) that
+    /// still agrees, for every topic (default: exact; integers in metadata are always exact).
     #[arg(long, default_value_t = 0.0)]
     tolerance: f64,
     /// One topic's own tolerance, `node/output=VALUE` (repeatable), e.g.
@@ -87,7 +95,8 @@ impl ToleranceArgs {
     }
 }
 
-/// Arguments of `garmentflow compare`.
+/// Arguments of `garmentflow compare` (exit 0: they agree; 1: they differ; 2: the comparison
+/// could not run — an unreadable file, a topic neither holds, nothing to compare).
 #[derive(Args)]
 pub struct CompareArgs {
     /// The recording that is right (e.g. a run recorded before a change).
@@ -104,6 +113,37 @@ pub struct CompareArgs {
 fn fail(message: impl std::fmt::Display) -> ExitCode {
     eprintln!("error: {message}");
     ExitCode::from(1)
+}
+
+/// A check that could not run: exit 2, apart from 1 for recordings that differ (as `cmp` does).
+fn cannot_check(message: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {message}");
+    ExitCode::from(2)
+}
+
+/// The nodes fed by `node`'s outputs, directly or through others (itself excluded).
+fn downstream_of(doc: &Value, node: &str) -> std::collections::BTreeSet<String> {
+    let list = doc["nodes"].as_sequence().cloned().unwrap_or_default();
+    let sources = |n: &Value| -> Vec<String> {
+        let Some(inputs) = n["inputs"].as_mapping() else { return Vec::new() };
+        inputs
+            .values()
+            .filter_map(|v| v.as_str().or_else(|| v["source"].as_str()))
+            .filter_map(|s| s.split('/').next().map(str::to_string))
+            .collect()
+    };
+    let mut reached: std::collections::BTreeSet<String> = std::collections::BTreeSet::new();
+    let mut frontier = vec![node.to_string()];
+    while let Some(from) = frontier.pop() {
+        for n in &list {
+            let id = n["id"].as_str().unwrap_or_default();
+            if id != node && !reached.contains(id) && sources(n).contains(&from) {
+                reached.insert(id.to_string());
+                frontier.push(id.to_string());
+            }
+        }
+    }
+    reached
 }
 
 fn absolute(p: &Path) -> PathBuf {
@@ -148,6 +188,8 @@ fn recorder_node(output: &Path, dataflow: Option<&Path>, topics: &[String]) -> V
         let mut input = Mapping::new();
         input.insert("source".into(), t.clone().into());
         input.insert("queue_size".into(), 100.into());
+        // Lossless: dora blocks the sender instead of dropping a frame (dora-rs/dora#3397).
+        input.insert("queue_policy".into(), "backpressure".into());
         inputs.insert(t.replacen('/', ".", 1).into(), Value::Mapping(input));
     }
     let mut node = Mapping::new();
@@ -231,7 +273,19 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     let mut replacement = Mapping::new();
     replacement.insert("id".into(), args.replace.clone().into());
     replacement.insert("path".into(), exe.display().to_string().into());
-    let play = format!("node replay --recording {} --source {}", absolute(&args.recording).display(), args.replace);
+    if !(args.speed.is_finite() && args.speed > 0.0) {
+        return fail(format!("--speed must be a positive number, not {}", args.speed));
+    }
+    let tolerance_given = args.tolerance.tolerance != 0.0 || !args.tolerance.tolerance_of.is_empty();
+    if tolerance_given && !args.check {
+        return fail("--tolerance and --tolerance-of apply to --check: add it");
+    }
+    let play = format!(
+        "node replay --recording {} --source {} --speed {}",
+        absolute(&args.recording).display(),
+        args.replace,
+        args.speed
+    );
     replacement.insert("args".into(), play.into());
     let mut inputs = Mapping::new();
     inputs.insert("tick".into(), "dora/timer/millis/100".into());
@@ -255,6 +309,19 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     };
     let replayed: Vec<String> =
         all_outputs(&doc).into_iter().filter(|t| !t.starts_with(&format!("{}/", args.replace))).collect();
+    // What the replay decides: the outputs of the nodes the replaced one feeds, directly or not
+    // (others — timers, live sensors — run as they like and are not the replay's to check).
+    let downstream = downstream_of(&doc, &args.replace);
+    let checked: Vec<String> = if args.topics.is_empty() {
+        replayed.iter().filter(|t| t.split('/').next().is_some_and(|n| downstream.contains(n))).cloned().collect()
+    } else {
+        match args.topics.iter().find(|t| !replayed.contains(t)) {
+            Some(t) => {
+                return cannot_check(format!("--topic {t}: not an output of the replayed dataflow's other nodes"))
+            }
+            None => args.topics.clone(),
+        }
+    };
     if let Some(out) = &output {
         nodes(&mut doc).push(recorder_node(out, None, &replayed));
     }
@@ -263,7 +330,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
         return fail(e);
     }
     match (&output, args.check) {
-        (Some(out), true) => check(&args.recording, out, Topics::HeldOf(&replayed), &tolerance),
+        (Some(out), true) => check(&args.recording, out, Topics::HeldOf(&checked), &tolerance),
         _ => ExitCode::SUCCESS,
     }
 }
@@ -285,7 +352,7 @@ fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> 
     };
     let (e, g) = match (read(expected), read(got)) {
         (Ok(e), Ok(g)) => (e, g),
-        (Err(err), _) | (_, Err(err)) => return fail(err),
+        (Err(err), _) | (_, Err(err)) => return cannot_check(err),
     };
     let topics: Option<Vec<String>> = match topics {
         Topics::All => None,
@@ -294,7 +361,7 @@ fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> 
             let held: std::collections::BTreeSet<&str> = e.iter().map(|m| m.topic.as_str()).collect();
             let kept: Vec<String> = list.iter().filter(|t| held.contains(t.as_str())).cloned().collect();
             if kept.is_empty() {
-                return fail(format!(
+                return cannot_check(format!(
                     "{}: the recording holds no output of the replayed nodes: nothing to check (record them: \
                      garmentflow record without --topic records every output)",
                     expected.display()
@@ -304,6 +371,16 @@ fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> 
         }
     };
     let comparison: Comparison = compare_recordings(&e, &g, topics.as_deref(), tolerance);
+    let absent = comparison.absent();
+    if !absent.is_empty() {
+        return cannot_check(format!("neither recording holds {}: nothing to compare", absent.join(", ")));
+    }
+    if let Some(t) = tolerance.topics.keys().find(|t| !comparison.topics.iter().any(|c| &c.topic == *t)) {
+        return cannot_check(format!("--tolerance-of {t}: not a compared topic"));
+    }
+    if comparison.frames() == 0 {
+        return cannot_check(format!("{} and {} hold no frames to compare", expected.display(), got.display()));
+    }
     println!("{} against {}:\n{comparison}", got.display(), expected.display());
     if comparison.agrees() {
         ExitCode::SUCCESS
