@@ -290,3 +290,36 @@ fn a_region_profile_chooses_the_segmenter_the_strategy_and_the_parameters() {
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("needs the RGB image (--rgb)"), "{}", stderr(&out));
 }
+
+#[test]
+fn the_overlay_is_a_picture_of_the_frame_with_what_perception_found_on_it() {
+    // The sample scene (640×480, its collar mask): the picture is the frame with a legend strip
+    // under it, the grasp point drawn green where it projects and the skeleton yellow.
+    let s = Scratch::new("overlay");
+    let (depth, mask, camera) = (
+        repo_file("tests/data/sample/depth.png"),
+        repo_file("tests/data/sample/mask.png"),
+        repo_file("tests/data/sample/camera.yaml"),
+    );
+    let picture = s.path("pictures/grasp.png");
+    let out = grasp(Path::new(&depth), Path::new(&mask), Path::new(&camera), &["--overlay", picture.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let png = garmentflow_types::png_io::read_png(&picture).unwrap();
+    assert_eq!((png.width, png.height), (640, 480 + 72), "the frame and the legend strip under it");
+    let garmentflow_types::png_io::Samples::U8(rgb) = png.samples else { panic!("8-bit RGB") };
+    let cam = garmentflow_types::CameraModel::from_yaml_file(Path::new(&camera)).unwrap();
+    let p = &j["grasp"]["position_camera"];
+    let [x, y, z] = [0, 1, 2].map(|k| p[k].as_f64().unwrap());
+    let (u, v) = ((cam.fx * x / z + cam.cx).round() as usize, (cam.fy * y / z + cam.cy).round() as usize);
+    let at = |u: usize, v: usize| [0, 1, 2].map(|c| rgb[3 * (v * 640 + u) + c]);
+    assert_eq!(at(u, v), [40, 220, 60], "the grasp point at ({u}, {v})");
+    let yellow = (0..480 * 640).filter(|i| at(i % 640, i / 640) == [255, 220, 0]).count();
+    assert!(yellow > 100, "the skeleton ({} pixels in the JSON) is drawn: {yellow}", j["skeleton_pixels"]);
+    // A picture that cannot be written is an error naming the file, after nothing was printed.
+    let blocked = s.path("pictures/grasp.png/inside.png");
+    let out = grasp(Path::new(&depth), Path::new(&mask), Path::new(&camera), &["--overlay", blocked.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("grasp.png"), "{}", stderr(&out));
+    assert!(out.stdout.is_empty());
+}

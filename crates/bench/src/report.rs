@@ -6,6 +6,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::Path;
 
+use garmentflow_viz::register_font;
 use plotters::prelude::*;
 
 use crate::record::{Benchmark, FailureClass, Outcome, TrialRecord};
@@ -276,16 +277,6 @@ pub fn read_all(files: &[std::path::PathBuf]) -> Result<Vec<TrialRecord>, BenchE
         all.extend(crate::record::read_records(f)?);
     }
     Ok(all)
-}
-
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-
-fn register_font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        // The font ships in the crate: charts look the same on every machine.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
 }
 
 /// One bar of a chart: its group, its series, and its rate.

@@ -30,6 +30,9 @@ use rerun::{
     RecordingStream, RecordingStreamBuilder, Scalars, SegmentationImage, TextLog, Transform3D,
 };
 
+pub mod overlay;
+pub use overlay::{register_font, GraspOverlay};
+
 /// Application id of the recordings (the viewer groups recordings by it).
 pub const APP_ID: &str = "garmentflow";
 

@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Args;
-use garmentflow_camera::load_depth_frame;
+use garmentflow_camera::{load_depth_frame, DepthFrame};
 use garmentflow_config::segmenter::{RegionSegmenter, SegmenterInput};
 use garmentflow_config::RegionProfile;
 use garmentflow_perception::{GraspEstimate, GraspParams, GraspPose, PointGrasp, PointOrientation, Strategy};
@@ -22,7 +22,8 @@ use garmentflow_segmenter::onnx::OnnxSegmenter;
 use garmentflow_segmenter::point::{OnnxPointModel, PredictedPoint};
 use garmentflow_segmenter::{MaskFile, Segmenter};
 use garmentflow_types::png_io::{read_png, Channels, Samples};
-use garmentflow_types::Mask;
+use garmentflow_types::{Mask, Pixel, Point3};
+use garmentflow_viz::GraspOverlay;
 use serde::Serialize;
 
 /// Arguments of `garmentflow grasp`.
@@ -66,6 +67,11 @@ pub struct GraspArgs {
     /// Add intermediate values under "debug".
     #[arg(long)]
     debug: bool,
+    /// Also draw what perception made of the frame over its depth image into this PNG: the mask,
+    /// the kept region, the skeleton and its centre, the candidates, the grasp point and the
+    /// gripper's axes, with a legend (folders created).
+    #[arg(long, value_name = "OUT.png")]
+    overlay: Option<PathBuf>,
 }
 
 fn parse_strategy_name(s: &str) -> Result<String, String> {
@@ -101,7 +107,23 @@ pub fn run(args: &GraspArgs) -> ExitCode {
             Err(e) => return fail(1, &e.to_string()),
         };
         match PointGrasp::compute(&frame.depth, &frame.camera, predicted.pixel, orientation, &params) {
-            Ok(g) => serde_json::to_string(&PointReport::new(&strategy_name, &predicted, &g)),
+            Ok(g) => {
+                if let Some(path) = &args.overlay {
+                    let none = Mask::empty(frame.depth.width, frame.depth.height);
+                    let caption = format!(
+                        "{strategy_name}: predicted ({:.0}, {:.0}) p {:.2}; {}",
+                        predicted.u,
+                        predicted.v,
+                        predicted.probability,
+                        grasp_caption(&g.pose, g.chosen.surface_variation)
+                    );
+                    let picture = overlay(&frame, None, &none, &none, g.depth_px, g.points.clone(), &g.pose, caption);
+                    if let Err(e) = write_overlay(&picture, path) {
+                        return fail(1, &e);
+                    }
+                }
+                serde_json::to_string(&PointReport::new(&strategy_name, &predicted, &g))
+            }
             Err(reason) => return fail(2, &reason.to_string()),
         }
     } else {
@@ -114,7 +136,32 @@ pub fn run(args: &GraspArgs) -> ExitCode {
             Err(e) => return fail(1, &e),
         };
         match GraspEstimate::compute(&frame.depth, &mask, &frame.camera, strategy, &params) {
-            Ok(estimate) => serde_json::to_string(&GraspReport::new(&estimate, args.debug)),
+            Ok(estimate) => {
+                if let Some(path) = &args.overlay {
+                    let s = &estimate.stages;
+                    let candidates = s.cloud.candidates.iter().map(|&i| s.cloud.points[i as usize]).collect();
+                    let caption = format!(
+                        "{}: {} region px; {}",
+                        estimate.strategy.name(),
+                        s.cluster_pixels,
+                        grasp_caption(&estimate.pose, estimate.chosen.surface_variation)
+                    );
+                    let picture = overlay(
+                        &frame,
+                        Some(&mask),
+                        &s.region,
+                        &s.skeleton,
+                        s.centre_px,
+                        candidates,
+                        &estimate.pose,
+                        caption,
+                    );
+                    if let Err(e) = write_overlay(&picture, path) {
+                        return fail(1, &e);
+                    }
+                }
+                serde_json::to_string(&GraspReport::new(&estimate, args.debug))
+            }
             Err(reason) => return fail(2, &reason.to_string()),
         }
     };
@@ -124,6 +171,46 @@ pub fn run(args: &GraspArgs) -> ExitCode {
         return ExitCode::from(1);
     }
     ExitCode::SUCCESS
+}
+
+fn grasp_caption(pose: &GraspPose, surface_variation: f64) -> String {
+    let p = pose.grasp.translation;
+    format!("grasp ({:.3}, {:.3}, {:.3}) m in the base frame, surface variation {surface_variation:.4}", p.x, p.y, p.z)
+}
+
+/// The picture of one grasp; the pose's axes are turned from the base frame into the camera's.
+#[allow(clippy::too_many_arguments)] // one picture's parts, named at the two call sites
+fn overlay<'a>(
+    frame: &'a DepthFrame,
+    mask: Option<&'a Mask>,
+    region: &'a Mask,
+    skeleton: &'a Mask,
+    centre: Pixel,
+    candidates: Vec<Point3>,
+    pose: &GraspPose,
+    caption: String,
+) -> GraspOverlay<'a> {
+    let to_camera = frame.camera.extrinsics.rotation.inverse();
+    GraspOverlay {
+        camera: &frame.camera,
+        depth: &frame.depth,
+        mask,
+        region,
+        skeleton,
+        centre,
+        candidates,
+        grasp: pose.position_camera,
+        approach: to_camera * pose.approach,
+        closing: to_camera * pose.closing,
+        caption,
+    }
+}
+
+fn write_overlay(picture: &GraspOverlay, path: &std::path::Path) -> Result<(), String> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    }
+    picture.write_png(path).map_err(|e| e.to_string())
 }
 
 /// The region: the mask file, the U-Net's segmentation of the depth, or the profile's segmenter.
