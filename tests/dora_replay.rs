@@ -178,7 +178,12 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
         assert!(out.status.success(), "garmentflow {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     };
     garmentflow(&["record", plain.to_str().unwrap(), "-o", "run.mcap", "--stop-after", "6s"]);
-    assert!(dir.join("dataflow.record.yml").exists());
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.ends_with(".record.yml"))
+        .collect();
+    assert!(left.is_empty(), "the written dataflow is removed when the run ends: {left:?}");
     let recorded = read_recording(&dir.join("run.mcap")).unwrap();
     assert_eq!(poses(&recorded).len(), 3);
     // Every declared output was recorded.
@@ -249,6 +254,20 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     let (code, text) = check(&["--topic", "pose/grasp_poses"]);
     assert_eq!(code, Some(2), "{text}");
     assert!(text.contains("pose/grasp_poses"), "{text}");
+    // `record --loop` plays the 3-frame folder round and round: more poses than frames.
+    garmentflow(&[
+        "record",
+        plain.to_str().unwrap(),
+        "--loop",
+        "-o",
+        "looped.mcap",
+        "--topic",
+        "pose/grasp_pose",
+        "--stop-after",
+        "4s",
+    ]);
+    let looped = poses(&read_recording(&dir.join("looped.mcap")).unwrap());
+    assert!(looped.len() > 3, "a looping camera gave only {} poses in 4 s", looped.len());
     std::fs::remove_dir_all(dir).ok();
 }
 

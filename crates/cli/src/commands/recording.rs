@@ -1,5 +1,7 @@
 //! `garmentflow record` and `garmentflow replay`: write a modified dataflow (a recorder added, or
-//! a node replaced by its recording) next to the original and run it with the dora CLI;
+//! a node replaced by its recording) next to the original — hidden, `.<name>.record.yml`, so that
+//! its relative paths mean what they mean in the original — run it with the dora CLI, and remove
+//! it when the run ends;
 //! `garmentflow compare` (and `replay --check`): two recordings compared frame by frame.
 
 use std::path::{Path, PathBuf};
@@ -24,6 +26,10 @@ pub struct RecordArgs {
     /// Passed to `dora run --stop-after` (e.g. 30s).
     #[arg(long)]
     stop_after: Option<String>,
+    /// Play the recorded camera in a loop (`--loop` on every `node camera --frames` node), for a
+    /// run longer than its folder's frames (e.g. latency over hundreds of frames).
+    #[arg(long = "loop")]
+    looping: bool,
 }
 
 /// Arguments of `garmentflow replay`.
@@ -215,17 +221,41 @@ fn run_written(doc: &Value, path: &Path, stop_after: Option<&str>) -> Result<(),
     if let Err(e) = std::fs::write(path, text) {
         return Err(format!("{}: cannot write: {e}", path.display()));
     }
-    eprintln!("running {}", path.display());
+    eprintln!("running {} (removed when the run ends)", path.display());
     let mut cmd = Command::new("dora");
     cmd.arg("run").arg(path);
     if let Some(s) = stop_after {
         cmd.args(["--stop-after", s]);
     }
-    match cmd.status() {
+    let status = cmd.status();
+    // dora reads the file when it starts: it is not kept in the user's folder afterwards.
+    let _ = std::fs::remove_file(path);
+    match status {
         Ok(status) if status.success() => Ok(()),
         Ok(status) => Err(format!("dora run exited with {status}")),
         Err(e) => Err(format!("cannot run the dora CLI ({e}); install it with ./run setup")),
     }
+}
+
+/// Where the modified dataflow is written: beside `original`, hidden, `.<stem>.<what>.yml`.
+fn written_beside(original: &Path, stem: &str, what: &str) -> PathBuf {
+    original.with_file_name(format!(".{stem}.{what}.yml"))
+}
+
+/// Adds `--loop` to every replay camera (`node camera --frames …`); false when there is none.
+fn loop_cameras(doc: &mut Value) -> bool {
+    let mut any = false;
+    for node in nodes(doc) {
+        let Some(args) = node["args"].as_str().map(str::to_string) else { continue };
+        let words: Vec<&str> = args.split_whitespace().collect();
+        if words.starts_with(&["node", "camera"]) && words.contains(&"--frames") {
+            any = true;
+            if !words.contains(&"--loop") {
+                node["args"] = Value::from(format!("{args} --loop"));
+            }
+        }
+    }
+    any
 }
 
 /// `garmentflow record`.
@@ -239,10 +269,13 @@ pub fn record(args: &RecordArgs) -> ExitCode {
     if let Some(t) = topics.iter().find(|t| !known.contains(t)) {
         return fail(format!("{}: no node declares output `{t}`", args.dataflow.display()));
     }
+    if args.looping && !loop_cameras(&mut doc) {
+        return fail(format!("{}: --loop: no replay camera (`node camera --frames`) to loop", args.dataflow.display()));
+    }
     let recorder = recorder_node(&args.output, Some(&args.dataflow), &topics);
     nodes(&mut doc).push(recorder);
     let stem = args.dataflow.file_stem().unwrap_or_default().to_string_lossy();
-    let written = args.dataflow.with_file_name(format!("{stem}.record.yml"));
+    let written = written_beside(&args.dataflow, &stem, "record");
     write_and_run(&doc, &written, args.stop_after.as_deref())
 }
 
@@ -325,7 +358,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     if let Some(out) = &output {
         nodes(&mut doc).push(recorder_node(out, None, &replayed));
     }
-    let written = beside.with_file_name(format!("{stem}.replay.yml"));
+    let written = written_beside(&beside, &stem, "replay");
     if let Err(e) = run_written(&doc, &written, args.stop_after.as_deref()) {
         return fail(e);
     }
