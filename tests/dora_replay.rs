@@ -166,6 +166,12 @@ fn recording_a_run_captures_camera_frames_and_poses() {
     }
 }
 
+/// The dataflows `record` wrote in `dir` that are still there.
+fn written_dataflows(dir: &Path) -> Vec<String> {
+    let names = std::fs::read_dir(dir).unwrap().filter_map(|e| e.ok()?.file_name().into_string().ok());
+    names.filter(|n| n.ends_with(".record.yml")).collect()
+}
+
 #[test]
 fn record_and_replay_commands_round_trip_a_dataflow() {
     let dir = scratch("commands");
@@ -178,11 +184,7 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
         assert!(out.status.success(), "garmentflow {args:?}: {}", String::from_utf8_lossy(&out.stderr));
     };
     garmentflow(&["record", plain.to_str().unwrap(), "-o", "run.mcap", "--stop-after", "6s"]);
-    let left: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok()?.file_name().into_string().ok())
-        .filter(|n| n.ends_with(".record.yml"))
-        .collect();
+    let left = written_dataflows(&dir);
     assert!(left.is_empty(), "the written dataflow is removed when the run ends: {left:?}");
     let recorded = read_recording(&dir.join("run.mcap")).unwrap();
     assert_eq!(poses(&recorded).len(), 3);
@@ -268,6 +270,52 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     ]);
     let looped = poses(&read_recording(&dir.join("looped.mcap")).unwrap());
     assert!(looped.len() > 3, "a looping camera gave only {} poses in 4 s", looped.len());
+    // A replay check that cannot start exits 2 and names the file, before any dataflow runs.
+    let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["replay", "run.mcap", "--replace", "nothing", "--check"])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{text}");
+    assert!(text.contains("run.mcap's attached dataflow has no node `nothing`"), "{text}");
+    // Ctrl-C, as a terminal sends it (SIGINT to the whole process group): dora stops the nodes,
+    // the recorder closes its file, and `record` removes the dataflow it wrote.
+    {
+        use std::os::unix::process::CommandExt;
+        let _one_at_a_time = DORA.lock().unwrap_or_else(|e| e.into_inner());
+        let mut child = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+            .args([
+                "record",
+                plain.to_str().unwrap(),
+                "--loop",
+                "-o",
+                "out/interrupted.mcap",
+                "--topic",
+                "pose/grasp_pose",
+            ])
+            .current_dir(&dir)
+            .process_group(0)
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_secs(5));
+        let group = -(child.id() as i32);
+        // SAFETY: sends a signal to the process group the child leads; nothing else is touched.
+        assert_eq!(unsafe { libc::kill(group, libc::SIGINT) }, 0, "SIGINT to the process group");
+        let ended = (0..300).any(|_| {
+            std::thread::sleep(std::time::Duration::from_millis(100));
+            child.try_wait().unwrap().is_some()
+        });
+        if !ended {
+            // SAFETY: as above; the run is over either way.
+            unsafe { libc::kill(group, libc::SIGKILL) };
+        }
+        assert!(ended, "record was still running 30 s after Ctrl-C");
+    }
+    let interrupted = poses(&read_recording(&dir.join("out/interrupted.mcap")).unwrap());
+    assert!(!interrupted.is_empty(), "the recording of an interrupted run is complete and readable");
+    let left = written_dataflows(&dir);
+    assert!(left.is_empty(), "an interrupted record removes its dataflow too: {left:?}");
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -121,6 +121,10 @@ fn as_f64(values: &Array) -> (&'static str, Vec<f64>) {
 }
 
 fn frame_difference(expected: &Array, got: &Array, tolerance: f64) -> Option<Difference> {
+    // Equal frames (the usual case) need no conversion; NaNs fail `==` and take the long way.
+    if expected == got {
+        return None;
+    }
     let ((dtype_e, e), (dtype_g, g)) = (as_f64(expected), as_f64(got));
     if dtype_e != dtype_g || e.len() != g.len() {
         return Some(Difference::Shape { expected: (dtype_e, e.len()), got: (dtype_g, g.len()) });

@@ -40,7 +40,8 @@ pub struct ReplayArgs {
     /// The node whose recorded outputs replace it.
     #[arg(long)]
     replace: String,
-    /// The dataflow to run; default: the one attached to the recording (written beside it).
+    /// The dataflow to run; default: the one attached to the recording (written, hidden, in the
+    /// current folder: run the replay where the recorded dataflow's relative paths hold).
     #[arg(long)]
     dataflow: Option<PathBuf>,
     /// Record the replayed run's outputs to this MCAP file (compare it with the recording).
@@ -227,8 +228,13 @@ fn run_written(doc: &Value, path: &Path, stop_after: Option<&str>) -> Result<(),
     if let Some(s) = stop_after {
         cmd.args(["--stop-after", s]);
     }
-    let status = cmd.status();
-    // dora reads the file when it starts: it is not kept in the user's folder afterwards.
+    let status = cmd.spawn().and_then(|mut child| {
+        // Ctrl-C reaches dora and this process alike: dora stops the nodes (the recorder closes
+        // its file); this process waits for that, then tidies up, instead of dying first.
+        let _ignoring = IgnoreInterrupt::new();
+        child.wait()
+    });
+    // dora read the file when it started: it is not kept in the user's folder afterwards.
     let _ = std::fs::remove_file(path);
     match status {
         Ok(status) if status.success() => Ok(()),
@@ -237,9 +243,35 @@ fn run_written(doc: &Value, path: &Path, stop_after: Option<&str>) -> Result<(),
     }
 }
 
-/// Where the modified dataflow is written: beside `original`, hidden, `.<stem>.<what>.yml`.
+/// Ignores SIGINT while it lives (the child was started before, so it keeps the default).
+struct IgnoreInterrupt(libc::sighandler_t);
+
+impl IgnoreInterrupt {
+    fn new() -> Self {
+        // SAFETY: `signal` swaps the disposition of one signal; no handler code runs.
+        Self(unsafe { libc::signal(libc::SIGINT, libc::SIG_IGN) })
+    }
+}
+
+impl Drop for IgnoreInterrupt {
+    fn drop(&mut self) {
+        // SAFETY: restores the disposition `new` replaced.
+        unsafe { libc::signal(libc::SIGINT, self.0) };
+    }
+}
+
+/// Where the modified dataflow is written: beside `original`, hidden, `.<stem>.<pid>.<what>.yml`
+/// (the process id: two runs of one dataflow do not share the file).
 fn written_beside(original: &Path, stem: &str, what: &str) -> PathBuf {
-    original.with_file_name(format!(".{stem}.{what}.yml"))
+    original.with_file_name(format!(".{stem}.{}.{what}.yml", std::process::id()))
+}
+
+/// Creates the folder a file is to be written in.
+fn create_parent(file: &Path) -> Result<(), String> {
+    match file.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display())),
+        None => Ok(()),
+    }
 }
 
 /// Adds `--loop` to every replay camera (`node camera --frames …`); false when there is none.
@@ -272,15 +304,22 @@ pub fn record(args: &RecordArgs) -> ExitCode {
     if args.looping && !loop_cameras(&mut doc) {
         return fail(format!("{}: --loop: no replay camera (`node camera --frames`) to loop", args.dataflow.display()));
     }
-    let recorder = recorder_node(&args.output, Some(&args.dataflow), &topics);
-    nodes(&mut doc).push(recorder);
+    if let Err(e) = create_parent(&args.output) {
+        return fail(e);
+    }
     let stem = args.dataflow.file_stem().unwrap_or_default().to_string_lossy();
     let written = written_beside(&args.dataflow, &stem, "record");
+    // The recording carries the dataflow that ran (with its --loop, say), recorder and all: a
+    // replay drops the recorder.
+    let recorder = recorder_node(&args.output, Some(&written), &topics);
+    nodes(&mut doc).push(recorder);
     write_and_run(&doc, &written, args.stop_after.as_deref())
 }
 
 /// `garmentflow replay`.
 pub fn replay(args: &ReplayArgs) -> ExitCode {
+    // A replay meant as a check that cannot even start says so with 2, never with 1 ("differs").
+    let fail = |message: String| if args.check { cannot_check(message) } else { fail(message) };
     let (mut doc, beside) = match &args.dataflow {
         Some(d) => match load(d) {
             Ok(doc) => (doc, d.clone()),
@@ -300,7 +339,11 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     // The recorder of the original run is not part of the replayed cell.
     list.retain(|n| n["id"].as_str() != Some("record"));
     let Some(node) = list.iter_mut().find(|n| n["id"].as_str() == Some(args.replace.as_str())) else {
-        return fail(format!("the dataflow has no node `{}`", args.replace));
+        let from = args
+            .dataflow
+            .as_ref()
+            .map_or_else(|| format!("{}'s attached dataflow", args.recording.display()), |d| d.display().to_string());
+        return fail(format!("{from} has no node `{}`", args.replace));
     };
     let outputs = node["outputs"].clone();
     let mut replacement = Mapping::new();
@@ -311,7 +354,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     }
     let tolerance_given = args.tolerance.tolerance != 0.0 || !args.tolerance.tolerance_of.is_empty();
     if tolerance_given && !args.check {
-        return fail("--tolerance and --tolerance-of apply to --check: add it");
+        return fail("--tolerance and --tolerance-of apply to --check: add it".to_string());
     }
     let play = format!(
         "node replay --recording {} --source {} --speed {}",
@@ -331,7 +374,12 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     };
     let stem = args.recording.file_stem().unwrap_or_default().to_string_lossy();
     let output = match (&args.output, args.check) {
-        (Some(out), _) => Some(out.clone()),
+        (Some(out), _) => {
+            if let Err(e) = create_parent(out) {
+                return fail(e);
+            }
+            Some(out.clone())
+        }
         (None, true) => {
             if let Err(e) = std::fs::create_dir_all("out") {
                 return fail(format!("out/: cannot create: {e}"));
@@ -362,8 +410,11 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     if let Err(e) = run_written(&doc, &written, args.stop_after.as_deref()) {
         return fail(e);
     }
+    // Topics named with --topic are compared as named (one the recording lacks is missing
+    // frames); the default set is what the recording holds of the downstream nodes.
+    let topics = if args.topics.is_empty() { Topics::HeldOf(&checked) } else { Topics::Only(&checked) };
     match (&output, args.check) {
-        (Some(out), true) => check(&args.recording, out, Topics::HeldOf(&checked), &tolerance),
+        (Some(out), true) => check(&args.recording, out, topics, &tolerance),
         _ => ExitCode::SUCCESS,
     }
 }
@@ -406,7 +457,12 @@ fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> 
     let comparison: Comparison = compare_recordings(&e, &g, topics.as_deref(), tolerance);
     let absent = comparison.absent();
     if !absent.is_empty() {
-        return cannot_check(format!("neither recording holds {}: nothing to compare", absent.join(", ")));
+        return cannot_check(format!(
+            "neither {} nor {} holds {}: nothing to compare",
+            expected.display(),
+            got.display(),
+            absent.join(", ")
+        ));
     }
     if let Some(t) = tolerance.topics.keys().find(|t| !comparison.topics.iter().any(|c| &c.topic == *t)) {
         return cannot_check(format!("--tolerance-of {t}: not a compared topic"));
@@ -426,7 +482,7 @@ fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> 
 pub fn compare(args: &CompareArgs) -> ExitCode {
     let tolerance = match args.tolerance.tolerance() {
         Ok(t) => t,
-        Err(e) => return fail(e),
+        Err(e) => return cannot_check(e),
     };
     let topics = if args.topics.is_empty() { Topics::All } else { Topics::Only(&args.topics) };
     check(&args.expected, &args.got, topics, &tolerance)
