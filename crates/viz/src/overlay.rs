@@ -5,7 +5,8 @@
 //! depths around the region so that the cloth's folds show; the segmenter's mask is tinted red,
 //! the kept region (largest cluster, dilated) blue over it, the skeleton yellow; the centre is a
 //! magenta ring, the N candidates cyan dots, the chosen grasp point a green disc, and the
-//! gripper's approach (Z, 5 cm) and closing (X, ±3 cm) axes are projected from the grasp point.
+//! gripper's approach (Z, 5 cm, orange) and closing (X, ±3 cm, violet) axes are projected from
+//! the grasp point. A point model's grasp shows its predicted pixel and patch instead.
 
 use std::path::Path;
 
@@ -35,8 +36,9 @@ const SKELETON: RGBColor = RGBColor(255, 220, 0);
 const CENTRE: RGBColor = RGBColor(255, 0, 220);
 const CANDIDATE: RGBColor = RGBColor(0, 230, 230);
 const GRASP: RGBColor = RGBColor(40, 220, 60);
-const APPROACH: RGBColor = RGBColor(80, 160, 255);
-const CLOSING: RGBColor = RGBColor(255, 90, 60);
+// The axes in colours no mask uses.
+const APPROACH: RGBColor = RGBColor(255, 150, 0);
+const CLOSING: RGBColor = RGBColor(170, 60, 255);
 
 /// What perception made of one frame, in the camera's own terms (pixels and camera-frame metres).
 pub struct GraspOverlay<'a> {
@@ -50,10 +52,14 @@ pub struct GraspOverlay<'a> {
     pub region: &'a Mask,
     /// The skeleton of the region.
     pub skeleton: &'a Mask,
-    /// The skeleton's centre pixel.
+    /// The skeleton's centre pixel (or the pixel a point model predicted).
     pub centre: Pixel,
-    /// The candidates around the centre, camera frame.
+    /// What the legend calls `centre`: "centre", "predicted point".
+    pub centre_name: &'static str,
+    /// The candidates around the centre (or the patch around the predicted point), camera frame.
     pub candidates: Vec<Point3>,
+    /// What the legend calls `candidates`: "candidates", "patch".
+    pub candidates_name: &'static str,
     /// The chosen grasp point, camera frame.
     pub grasp: Point3,
     /// The gripper's approach direction (Z), camera frame, unit length.
@@ -174,16 +180,24 @@ impl GraspOverlay<'_> {
         top: i32,
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
         let text = ("sans-serif", 13).into_font().color(&WHITE);
-        let entries: [(&str, RGBColor); 8] = [
-            ("mask", MASK_TINT),
-            ("kept region", REGION_TINT),
-            ("skeleton", SKELETON),
-            ("centre", CENTRE),
-            ("candidates", CANDIDATE),
+        // Only what the picture shows: a point model's grasp has no mask, region or skeleton.
+        let mut entries: Vec<(&str, RGBColor)> = Vec::new();
+        if self.mask.is_some() {
+            entries.push(("mask", MASK_TINT));
+        }
+        if self.region.count() > 0 {
+            entries.push(("kept region", REGION_TINT));
+        }
+        if self.skeleton.count() > 0 {
+            entries.push(("skeleton", SKELETON));
+        }
+        entries.extend([
+            (self.centre_name, CENTRE),
+            (self.candidates_name, CANDIDATE),
             ("grasp point", GRASP),
             ("approach Z", APPROACH),
             ("closing X", CLOSING),
-        ];
+        ]);
         // Two rows of four: the names fit at 640 pixels across.
         let column = (self.depth.width as i32 / 4).max(110);
         for (k, (name, colour)) in entries.iter().enumerate() {
@@ -245,7 +259,9 @@ mod tests {
             region,
             skeleton,
             centre: Pixel::new(20, 15),
+            centre_name: "centre",
             candidates: vec![],
+            candidates_name: "candidates",
             grasp,
             approach: Point3::new(0.0, 0.0, 1.0),
             closing: Point3::new(1.0, 0.0, 0.0),

@@ -69,7 +69,7 @@ pub struct GraspArgs {
     debug: bool,
     /// Also draw what perception made of the frame over its depth image into this PNG: the mask,
     /// the kept region, the skeleton and its centre, the candidates, the grasp point and the
-    /// gripper's axes, with a legend (folders created).
+    /// gripper's axes, with a legend (folders created). Written when a grasp is found (exit 0).
     #[arg(long, value_name = "OUT.png")]
     overlay: Option<PathBuf>,
 }
@@ -117,7 +117,9 @@ pub fn run(args: &GraspArgs) -> ExitCode {
                         predicted.probability,
                         grasp_caption(&g.pose, g.chosen.surface_variation)
                     );
-                    let picture = overlay(&frame, None, &none, &none, g.depth_px, g.points.clone(), &g.pose, caption);
+                    let marks =
+                        Marks { centre: (g.depth_px, "predicted point"), candidates: (g.points.clone(), "patch") };
+                    let picture = overlay(&frame, None, &none, &none, marks, &g.pose, caption);
                     if let Err(e) = write_overlay(&picture, path) {
                         return fail(1, &e);
                     }
@@ -146,16 +148,8 @@ pub fn run(args: &GraspArgs) -> ExitCode {
                         s.cluster_pixels,
                         grasp_caption(&estimate.pose, estimate.chosen.surface_variation)
                     );
-                    let picture = overlay(
-                        &frame,
-                        Some(&mask),
-                        &s.region,
-                        &s.skeleton,
-                        s.centre_px,
-                        candidates,
-                        &estimate.pose,
-                        caption,
-                    );
+                    let marks = Marks { centre: (s.centre_px, "centre"), candidates: (candidates, "candidates") };
+                    let picture = overlay(&frame, Some(&mask), &s.region, &s.skeleton, marks, &estimate.pose, caption);
                     if let Err(e) = write_overlay(&picture, path) {
                         return fail(1, &e);
                     }
@@ -178,15 +172,19 @@ fn grasp_caption(pose: &GraspPose, surface_variation: f64) -> String {
     format!("grasp ({:.3}, {:.3}, {:.3}) m in the base frame, surface variation {surface_variation:.4}", p.x, p.y, p.z)
 }
 
+/// The points an overlay marks, each with its name in the legend.
+struct Marks {
+    centre: (Pixel, &'static str),
+    candidates: (Vec<Point3>, &'static str),
+}
+
 /// The picture of one grasp; the pose's axes are turned from the base frame into the camera's.
-#[allow(clippy::too_many_arguments)] // one picture's parts, named at the two call sites
 fn overlay<'a>(
     frame: &'a DepthFrame,
     mask: Option<&'a Mask>,
     region: &'a Mask,
     skeleton: &'a Mask,
-    centre: Pixel,
-    candidates: Vec<Point3>,
+    marks: Marks,
     pose: &GraspPose,
     caption: String,
 ) -> GraspOverlay<'a> {
@@ -197,8 +195,10 @@ fn overlay<'a>(
         mask,
         region,
         skeleton,
-        centre,
-        candidates,
+        centre: marks.centre.0,
+        centre_name: marks.centre.1,
+        candidates: marks.candidates.0,
+        candidates_name: marks.candidates.1,
         grasp: pose.position_camera,
         approach: to_camera * pose.approach,
         closing: to_camera * pose.closing,
