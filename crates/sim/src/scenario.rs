@@ -158,10 +158,16 @@ impl Scenario {
                 return Ok((cell, drops));
             }
             if drops >= landing.max_drops {
-                let which = strays.iter().map(|g| self.garments[*g].name.as_str()).collect::<Vec<_>>().join(", ");
+                let which = strays
+                    .iter()
+                    .map(|g| format!("garment {g} ({})", self.garments[*g].name))
+                    .collect::<Vec<_>>()
+                    .join(", ");
                 return Err(SimError::Command(format!(
-                    "put down {drops} time(s), the region of {which} still lies off the table or outside \
-                     {}–{} m of the arm's base axis (landing: in {})",
+                    "{} seed {}: put down {drops} time(s), the region of {which} still lies off the table or \
+                     outside {}–{} m of the arm's base axis (landing: in {})",
+                    self.kind.name(),
+                    self.seed,
                     landing.min_radius,
                     landing.max_radius,
                     layout.source.display()

@@ -286,7 +286,9 @@ fn the_landing_ring_is_where_the_arm_takes_every_steep_approach_and_the_lift() {
     use std::f64::consts::PI;
     let l = layout();
     let zone = l.landing.unwrap();
-    let limits = [(-2.0 * PI, 2.0 * PI); 6];
+    // The joint limits the executive plans within (config/safety.yaml: the elbow ±π).
+    let safety = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/safety.yaml");
+    let limits = garmentflow_motion::Envelope::from_yaml_file(&safety).unwrap().joint_limits;
     let reaches = |p: Vector3<f64>, tilt: f64, toward: f64| {
         let axis = Unit::new_normalize(Vector3::new(toward.cos(), toward.sin(), 0.0));
         let down = UnitQuaternion::from_euler_angles(PI, 0.0, 0.0);
@@ -299,9 +301,14 @@ fn the_landing_ring_is_where_the_arm_takes_every_steep_approach_and_the_lift() {
         for a in 0..24 {
             let az = a as f64 * PI / 12.0;
             let p = Vector3::new(r * az.cos(), r * az.sin(), l.table.z + 0.03);
-            for t in 0..8 {
-                let toward = t as f64 * PI / 4.0;
-                assert!(reaches(p, 35f64.to_radians(), toward), "r {r:.2} azimuth {az:.2}: a 35° approach");
+            for tilt in [0.0, 17.5, 35.0] {
+                for t in 0..8 {
+                    let toward = t as f64 * PI / 4.0;
+                    assert!(
+                        reaches(p, f64::to_radians(tilt), toward),
+                        "r {r:.2} azimuth {az:.2}: a {tilt}° approach toward {toward:.2}"
+                    );
+                }
             }
             assert!(reaches(p + Vector3::new(0.0, 0.0, 0.4), 0.0, 0.0), "r {r:.2} azimuth {az:.2}: the lift");
         }
@@ -314,6 +321,7 @@ fn a_landing_zone_that_cannot_be_met_is_refused_with_the_scene_and_the_file() {
     let nowhere = garmentflow_sim::world::Landing { min_radius: 0.0, max_radius: 0.01, max_drops: 2 };
     let err = Scenario::named("cr1", 1, None).unwrap().build(&CellLayout { landing: Some(nowhere), ..l }).err();
     let message = err.expect("no garment lands within 1 cm of the base axis").to_string();
-    assert!(message.contains("put down 2 time(s)"), "{message}");
+    assert!(message.contains("cr1 seed 1: put down 2 time(s)"), "{message}");
+    assert!(message.contains("garment 0 ("), "{message}");
     assert!(message.contains("sim.yaml"), "{message}");
 }
