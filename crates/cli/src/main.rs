@@ -71,3 +71,72 @@ fn main() -> ExitCode {
         Command::Sim(args) => commands::sim::run(&args),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The `garmentflow` command lines of the README's `sh` blocks (`target/release/garmentflow …`
+    /// or `cargo run --release -- …`), split into words as a shell would, with comments,
+    /// redirections and pipes cut off and continued lines joined.
+    fn readme_commands(text: &str) -> Vec<(String, Vec<String>)> {
+        let mut commands = Vec::new();
+        let mut in_sh = false;
+        let mut line = String::new();
+        for raw in text.lines() {
+            if raw.starts_with("```") {
+                in_sh = raw.trim() == "```sh";
+                continue;
+            }
+            if !in_sh {
+                continue;
+            }
+            if let Some(head) = raw.strip_suffix('\\') {
+                line += head;
+                continue;
+            }
+            line += raw;
+            let whole = std::mem::take(&mut line);
+            let command = whole.split(" #").next().unwrap_or_default();
+            let command = command.split(['>', '|', ';']).next().unwrap_or_default();
+            let words: Vec<&str> = command.split_whitespace().collect();
+            let args = match words.as_slice() {
+                ["target/release/garmentflow", rest @ ..] => rest,
+                ["cargo", "run", "--release", "--", rest @ ..] => rest,
+                _ => continue,
+            };
+            let mut argv = vec!["garmentflow".to_string()];
+            argv.extend(args.iter().map(|w| w.trim_matches(['\'', '"']).to_string()));
+            commands.push((whole.trim().to_string(), argv));
+        }
+        commands
+    }
+
+    #[test]
+    fn every_command_the_readme_shows_is_one_the_binary_accepts() {
+        let readme = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../README.md");
+        let text = std::fs::read_to_string(&readme).unwrap();
+        let commands = readme_commands(&text);
+        assert!(commands.len() >= 25, "found only {} commands in {}", commands.len(), readme.display());
+        let refused: Vec<String> = commands
+            .iter()
+            .filter_map(|(line, argv)| Cli::try_parse_from(argv).err().map(|e| format!("{line}\n  {e}")))
+            .collect();
+        assert!(refused.is_empty(), "README commands the argument parser refuses:\n{}", refused.join("\n"));
+    }
+
+    #[test]
+    fn the_extraction_finds_continued_lines_and_drops_what_is_not_the_binary() {
+        let text = "```sh\ntarget/release/garmentflow eval grasping --scenes 3 \\\n  --jobs 2   # note\n\
+                    cargo bench -p x\n```\n```\ntarget/release/garmentflow not-sh\n```\n\
+                    ```sh\ncargo run --release -- sim world > out/cell.xml\n```\n";
+        let argvs: Vec<Vec<String>> = readme_commands(text).into_iter().map(|(_, a)| a).collect();
+        assert_eq!(
+            argvs,
+            vec![
+                vec!["garmentflow", "eval", "grasping", "--scenes", "3", "--jobs", "2"],
+                vec!["garmentflow", "sim", "world"],
+            ]
+        );
+    }
+}

@@ -85,8 +85,8 @@ enum SimCommand {
         last_frames: Option<PathBuf>,
     },
     /// Print the scene's MuJoCo model (MJCF). To look at it in MuJoCo's viewer, from the same
-    /// PyPI wheel the cell links (`pip install mujoco==3.17.0`): `garmentflow sim world > out/cell.xml`
-    /// then `python3 -m mujoco.viewer --mjcf=out/cell.xml`.
+    /// PyPI wheel the cell links (`pip install mujoco==3.17.0`): `mkdir -p out && garmentflow sim
+    /// world > out/cell.xml`, then `python3 -m mujoco.viewer --mjcf=out/cell.xml`.
     World(SceneChoice),
     /// Build and settle a scene; write its camera frame (rgb/, depth/), camera.yaml and its saved
     /// state (state.json) to a folder.
