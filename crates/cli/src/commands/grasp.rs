@@ -207,9 +207,7 @@ fn overlay<'a>(
 }
 
 fn write_overlay(picture: &GraspOverlay, path: &std::path::Path) -> Result<(), String> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
-    }
+    super::create_parent(path)?;
     picture.write_png(path).map_err(|e| e.to_string())
 }
 

@@ -10,3 +10,11 @@ pub mod peer;
 pub mod recording;
 pub mod sim;
 pub mod tree;
+
+/// Creates the folder a file is about to be written in (none for a bare file name).
+pub fn create_parent(file: &std::path::Path) -> Result<(), String> {
+    match file.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(dir) => std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display())),
+        None => Ok(()),
+    }
+}

@@ -1,5 +1,5 @@
 //! `garmentflow record` and `garmentflow replay`: write a modified dataflow (a recorder added, or
-//! a node replaced by its recording) next to the original — hidden, `.<name>.record.yml`, so that
+//! a node replaced by its recording) next to the original — hidden, `.<name>.<pid>.record.yml`, so that
 //! its relative paths mean what they mean in the original — run it with the dora CLI, and remove
 //! it when the run ends;
 //! `garmentflow compare` (and `replay --check`): two recordings compared frame by frame.
@@ -7,6 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
+use super::create_parent;
 use clap::Args;
 use garmentflow_nodes::recording::read_attachment;
 use garmentflow_recording::compare::{compare as compare_recordings, Comparison, Tolerance};
@@ -266,14 +267,6 @@ fn written_beside(original: &Path, stem: &str, what: &str) -> PathBuf {
     original.with_file_name(format!(".{stem}.{}.{what}.yml", std::process::id()))
 }
 
-/// Creates the folder a file is to be written in.
-fn create_parent(file: &Path) -> Result<(), String> {
-    match file.parent().filter(|d| !d.as_os_str().is_empty()) {
-        Some(dir) => std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display())),
-        None => Ok(()),
-    }
-}
-
 /// Adds `--loop` to every replay camera (`node camera --frames …`); false when there is none.
 fn loop_cameras(doc: &mut Value) -> bool {
     let mut any = false;
@@ -374,20 +367,13 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
     };
     let stem = args.recording.file_stem().unwrap_or_default().to_string_lossy();
     let output = match (&args.output, args.check) {
-        (Some(out), _) => {
-            if let Err(e) = create_parent(out) {
-                return fail(e);
-            }
-            Some(out.clone())
-        }
-        (None, true) => {
-            if let Err(e) = std::fs::create_dir_all("out") {
-                return fail(format!("out/: cannot create: {e}"));
-            }
-            Some(PathBuf::from(format!("out/{stem}.replay.mcap")))
-        }
+        (Some(out), _) => Some(out.clone()),
+        (None, true) => Some(PathBuf::from(format!("out/{stem}.replay.mcap"))),
         (None, false) => None,
     };
+    if let Some(Err(e)) = output.as_deref().map(create_parent) {
+        return fail(e);
+    }
     let replayed: Vec<String> =
         all_outputs(&doc).into_iter().filter(|t| !t.starts_with(&format!("{}/", args.replace))).collect();
     // What the replay decides: the outputs of the nodes the replaced one feeds, directly or not
