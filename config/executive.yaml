@@ -41,7 +41,9 @@ motion:
   line_step: 0.005            # metres between checked samples of a straight line
   max_joint_jump: 0.2         # rad between samples: more is a discontinuity (branch flip)
 hang_check:                   # after the release, with the arm home: is the garment on the peg?
-  settle_ms: 1500             # wait this long first (a garment sliding off takes about a second)
-  held_ms: 1000               # seen hanging this long without a break (the hang-check node counts)
+  settle_ms: 6000             # wait this long first, the arm at home: a garment can creep off for seconds
+                              # (two of Table III's fell 1.9 and 3.6 s after a 1.5 s wait)
+  held_ms: 6000               # seen hanging this long without a break (the hang-check node counts from
+                              # the carry): unbroken through the whole wait
   max_age_ms: 2000            # a reading older than this is none (a stalled camera or node): 10 peg-camera
                               # frames; under dora the simulated cell runs slower than real time

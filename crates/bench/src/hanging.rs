@@ -175,7 +175,10 @@ mod tests {
         assert_eq!(failure_class(&run(true, true, "succeeded", &[], true)), None);
         assert_eq!(failure_class(&run(true, false, "succeeded", &[], true)), Some(FailureClass::FellOffPeg));
         assert_eq!(failure_class(&run(true, false, "failed", &[], true)), Some(FailureClass::Dropped));
-        let fell = ["HangCheck: fell off the peg (12 cloth points around the rod)", "GiveUp: not found after falling"];
+        let fell = [
+            "HangCheck: fell off the peg (12 cloth points around the rod, 300 on the table around it)",
+            "GiveUp: not found after falling",
+        ];
         assert_eq!(failure_class(&run(true, false, "failed", &fell, true)), Some(FailureClass::FellOffPeg));
         assert_eq!(failure_class(&run(true, false, "running", &[], false)), Some(FailureClass::TimedOut));
         let refused = ["PreGrasp: command 3 refused: no joint solution reaches the pose"];

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use garmentflow_hang_check::HangVolume;
+use garmentflow_hang_check::{HangVolume, TableZone};
 use garmentflow_motion::Envelope;
 use garmentflow_types::config_file::{parse_yaml_text, read_text};
 use garmentflow_types::{InputError, Peg, Point3};
@@ -21,6 +21,16 @@ struct RawHangCheck {
     above: f64,
     beyond_ends: f64,
     min_points: usize,
+    on_table: RawOnTable,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOnTable {
+    clearance: f64,
+    height: f64,
+    reach: f64,
+    max_share: f64,
 }
 
 /// Reads `config/hang_check.yaml` and the files it names into the volume the check looks in.
@@ -45,6 +55,13 @@ pub fn hang_volume_from_yaml_str(text: &str, path: &Path) -> Result<HangVolume, 
         above: raw.above,
         beyond_ends: raw.beyond_ends,
         min_points: raw.min_points,
+        table: TableZone {
+            top_z: envelope.table_z,
+            clearance: raw.on_table.clearance,
+            height: raw.on_table.height,
+            reach: raw.on_table.reach,
+            max_share: raw.on_table.max_share,
+        },
     };
     if raw.min_points == 0 {
         return Err(text.error("min_points", "min_points must be at least 1 (0 would call an empty peg hanging)"));
@@ -55,6 +72,16 @@ pub fn hang_volume_from_yaml_str(text: &str, path: &Path) -> Result<HangVolume, 
             format!("below ({} m) must stop above the table: the rod is {} m above it", raw.below, peg.height),
         ));
     }
+    if raw.below + raw.on_table.height >= peg.height {
+        return Err(text.error(
+            "below",
+            format!(
+                "below ({} m) must stop above on_table's height ({} m): the rod is {} m above the table",
+                raw.below, raw.on_table.height, peg.height
+            ),
+        ));
+    }
+    volume.table.validate().map_err(|e| text.error("on_table", e.to_string()))?;
     volume.validate().map_err(|e| text.error("across", e.to_string()))?;
     Ok(volume)
 }

@@ -77,6 +77,8 @@ pub struct HangState {
     pub hanging: bool,
     /// Cloth points the frame shows around the rod.
     pub cloth_points: u64,
+    /// Cloth points it shows lying on the table around the rod's footprint.
+    pub table_points: u64,
     /// How long the check has said "hanging" without a break, up to this frame (zero when it
     /// does not).
     pub held: std::time::Duration,

@@ -586,7 +586,12 @@ impl Leaf<Cell> for IsHanging {
             return ctx.fail(format!("the last hang check is {} ms old", age.as_millis()));
         }
         if !state.hanging {
-            return ctx.fail(format!("fell off the peg ({} cloth points around the rod)", state.cloth_points));
+            // "Fell off" also when it is caught on the rod but lies mostly on the table: the
+            // counts say which.
+            return ctx.fail(format!(
+                "fell off the peg ({} cloth points around the rod, {} on the table around it)",
+                state.cloth_points, state.table_points
+            ));
         }
         if state.held < held {
             return ctx.fail(format!("on the peg for only {} ms", state.held.as_millis()));

@@ -198,7 +198,10 @@ impl ScriptedCell {
             let held = TICK * (self.ticks - since) as u32;
             // The tick time the executive will be ticked at next (`run` ticks after each step).
             let now = TICK * (self.ticks - 1) as u32;
-            exec.cell.set_hang(HangState { hanging, cloth_points: if hanging { 5000 } else { 20 }, held }, now);
+            exec.cell.set_hang(
+                HangState { hanging, cloth_points: if hanging { 5000 } else { 20 }, table_points: 0, held },
+                now,
+            );
         }
         if self.camera_every > 0 && self.ticks.is_multiple_of(self.camera_every) {
             let frame_id = self.ticks.to_string();

@@ -66,6 +66,10 @@ pub struct CellRun {
     pub held: bool,
     /// The hang check's last word (None: it sent nothing, or is not in the dataflow).
     pub seen_hanging: Option<bool>,
+    /// Its last counts: cloth points around the rod and on the table around it.
+    pub seen_points: Option<[u64; 2]>,
+    /// Its counts when the tree ended (the reading its verdict rests on).
+    pub points_at_verdict: Option<[u64; 2]>,
     /// Simulated time the tree succeeded or failed at, seconds (None: the time ran out first).
     pub ended_at: Option<f64>,
     /// Simulated time the run stopped at, seconds.
@@ -109,11 +113,13 @@ impl CellRun {
                 }
                 if self.ended_at.is_none() && matches!(self.phase.as_str(), "succeeded" | "failed") {
                     self.ended_at = Some(s.time.as_secs_f64());
+                    self.points_at_verdict = self.seen_points;
                 }
             }
             (_, "hang") => {
                 if let Ok(h) = crate::message::cell::read_hang(s.metadata) {
                     self.seen_hanging = Some(h.hanging);
+                    self.seen_points = Some([h.cloth_points, h.table_points]);
                 }
             }
             (_, "outcome") => {

@@ -124,6 +124,7 @@ fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
             let hang = HangState {
                 hanging: released.is_some(),
                 cloth_points: if released.is_some() { 3000 } else { 0 },
+                table_points: 0,
                 held,
             };
             let (m, d) = hang_message(&hang, &MetadataParameters::new());

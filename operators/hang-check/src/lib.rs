@@ -3,6 +3,11 @@
 //! peg itself. A garment that slid off lies on the table or the floor, below the volume; a
 //! garment that hangs fills it.
 //!
+//! A garment caught on the rod by a corner, most of it lying on the table beside the post, is
+//! not hanging either: the check also counts the cloth it sees lying on the table around the
+//! rod's footprint, and says "hanging" only while that is at most a stated share of all the
+//! cloth it sees there.
+//!
 //! The check is per frame; whether the answer held long enough is the caller's (the
 //! `hang-check` node counts how long it has said yes without a break).
 
@@ -33,6 +38,24 @@ pub struct HangVolume {
     pub beyond_ends: f64,
     /// Frames with at least this many cloth points in the volume say "hanging".
     pub min_points: usize,
+    /// Where cloth lying on the table is looked for.
+    pub table: TableZone,
+}
+
+/// The table around the peg: cloth seen there lies on the table rather than hanging.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableZone {
+    /// The table top's height (base frame).
+    pub top_z: f64,
+    /// Points up to this far above the top are the table itself (depth noise, calibration).
+    pub clearance: f64,
+    /// Cloth up to this high above the top lies on it.
+    pub height: f64,
+    /// How far from the rod's footprint on the table (horizontally, along and across it).
+    pub reach: f64,
+    /// Frames where more than this share of the cloth seen (on the table and around the rod)
+    /// lies on the table say "not hanging"; 1 turns the test off.
+    pub max_share: f64,
 }
 
 /// What one frame shows.
@@ -40,8 +63,42 @@ pub struct HangVolume {
 pub struct HangReading {
     /// Points of the frame inside the volume that are not the peg.
     pub cloth_points: usize,
-    /// `cloth_points ≥ min_points`.
+    /// Points lying on the table around the rod's footprint (not the post).
+    pub table_points: usize,
+    /// `cloth_points ≥ min_points`, and at most the zone's `max_share` of all the cloth seen
+    /// lies on the table.
     pub hanging: bool,
+}
+
+impl HangReading {
+    /// The share of the cloth seen that lies on the table (0 when none is seen).
+    pub fn table_share(&self) -> f64 {
+        let all = self.cloth_points + self.table_points;
+        if all == 0 {
+            0.0
+        } else {
+            self.table_points as f64 / all as f64
+        }
+    }
+}
+
+impl TableZone {
+    /// Checks the zone's numbers.
+    pub fn validate(&self) -> Result<(), HangCheckError> {
+        let zone = [self.clearance, self.height, self.reach];
+        if !self.top_z.is_finite() || zone.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(HangCheckError::BadVolume(
+                "the table zone's height, clearance and reach must be finite and not negative",
+            ));
+        }
+        if self.height <= self.clearance {
+            return Err(HangCheckError::BadVolume("the table zone must reach higher than its clearance"));
+        }
+        if !(0.0..=1.0).contains(&self.max_share) {
+            return Err(HangCheckError::BadVolume("the table zone's max_share must lie between 0 and 1"));
+        }
+        Ok(())
+    }
 }
 
 /// A frame the check cannot read.
@@ -78,6 +135,11 @@ impl HangVolume {
         if extents.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
             return Err(HangCheckError::BadVolume("radius, clearance and extents must be finite and not negative"));
         }
+        self.table.validate()?;
+        let t = &self.table;
+        if self.rod_start.z - self.below <= t.top_z + t.height {
+            return Err(HangCheckError::BadVolume("the volume around the rod must stop above the table zone"));
+        }
         let [near, far] = self.across;
         if !(near.is_finite() && far.is_finite() && near < far) {
             return Err(HangCheckError::BadVolume("across must be two finite offsets, near before far"));
@@ -92,6 +154,11 @@ impl HangVolume {
     /// Whether a base-frame point is cloth in the volume: inside it and clear of the bars.
     pub fn holds_cloth(&self, p: &Point3) -> bool {
         RodFrame::of(self).holds_cloth(self, p)
+    }
+
+    /// Whether a base-frame point is cloth lying on the table around the rod's footprint.
+    pub fn on_table(&self, p: &Point3) -> bool {
+        RodFrame::of(self).on_table(self, p)
     }
 }
 
@@ -136,11 +203,31 @@ impl RodFrame {
         let horizontal_to_post = Vector3::new(d.x, d.y, 0.0).norm();
         !(horizontal_to_post <= self.bar && height <= 0.0)
     }
+
+    fn on_table(&self, v: &HangVolume, p: &Point3) -> bool {
+        let t = &v.table;
+        let above = p.z - t.top_z;
+        if above <= t.clearance || above > t.height {
+            return false;
+        }
+        // Horizontal distance to the rod's footprint (the rod seen from above).
+        let d = Vector3::new(p.x - v.rod_start.x, p.y - v.rod_start.y, 0.0);
+        let along = Vector3::new(self.along_unit.x, self.along_unit.y, 0.0);
+        let footprint = along.norm() * self.length;
+        let along = along.try_normalize(1e-9);
+        let t_along = along.map_or(0.0, |a| d.dot(&a).clamp(0.0, footprint));
+        let nearest = along.map_or(Vector3::zeros(), |a| a * t_along);
+        if (d - nearest).norm() > t.reach {
+            return false;
+        }
+        // The post's foot is not cloth.
+        d.norm() > self.bar
+    }
 }
 
 impl HangVolume {
-    /// The pixel rectangle `(u0, v0, u1, v1)` (inclusive) the volume's bounding box projects
-    /// into, clipped to the image; `None` if the box lies wholly outside the view. The whole
+    /// The pixel rectangle `(u0, v0, u1, v1)` (inclusive) the bounding boxes of the volume and
+    /// the table zone project into, clipped to the image; `None` if the box lies wholly outside the view. The whole
     /// image when a corner lies behind the camera.
     pub fn pixel_bounds(&self, camera: &CameraModel) -> Option<(u32, u32, u32, u32)> {
         let axis = (self.rod_end - self.rod_start).normalize();
@@ -150,18 +237,34 @@ impl HangVolume {
         let whole = Some((0, 0, camera.width - 1, camera.height - 1));
         let (mut u0, mut v0, mut u1, mut v1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
         let inverse = camera.extrinsics.rotation.inverse();
+        let mut corners = Vec::with_capacity(16);
         for along in [-self.beyond_ends, length + self.beyond_ends] {
             for side in self.across {
                 for height in [-self.below, self.above] {
-                    let corner = self.rod_start + axis * along + across * side + Vector3::z() * height;
-                    let p = inverse * (corner - camera.extrinsics.translation);
-                    if p.z <= 1e-6 {
-                        return whole;
-                    }
-                    let (u, v) = (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy);
-                    (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
+                    corners.push(self.rod_start + axis * along + across * side + Vector3::z() * height);
                 }
             }
+        }
+        // The table zone's box: the rod's footprint widened by the reach, clearance to height.
+        let t = &self.table;
+        let flat = Vector3::new(axis.x, axis.y, 0.0).try_normalize(1e-9).unwrap_or_else(Vector3::x);
+        let side = Vector3::z().cross(&flat);
+        let foot = Point3::new(self.rod_start.x, self.rod_start.y, t.top_z);
+        let footprint = Vector3::new(axis.x, axis.y, 0.0).norm() * length;
+        for along in [-t.reach, footprint + t.reach] {
+            for sideways in [-t.reach, t.reach] {
+                for height in [t.clearance, t.height] {
+                    corners.push(foot + flat * along + side * sideways + Vector3::z() * height);
+                }
+            }
+        }
+        for corner in corners {
+            let p = inverse * (corner - camera.extrinsics.translation);
+            if p.z <= 1e-6 {
+                return whole;
+            }
+            let (u, v) = (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy);
+            (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
         }
         let (w, h) = (camera.width as f64 - 1.0, camera.height as f64 - 1.0);
         if u1 < 0.0 || v1 < 0.0 || u0 > w || v0 > h {
@@ -172,8 +275,8 @@ impl HangVolume {
     }
 }
 
-/// Counts the frame's cloth points in the volume (only the pixels its box projects to are
-/// looked at). Pixels without depth are skipped; the frame must be the camera model's size.
+/// Counts the frame's cloth points in the volume and on the table around the rod (only the
+/// pixels their boxes project to are looked at). Pixels without depth are skipped; the frame must be the camera model's size.
 pub fn check(depth: &DepthImage<'_>, camera: &CameraModel, volume: &HangVolume) -> Result<HangReading, HangCheckError> {
     if (depth.width, depth.height) != (camera.width, camera.height) {
         return Err(HangCheckError::SizeMismatch {
@@ -184,21 +287,26 @@ pub fn check(depth: &DepthImage<'_>, camera: &CameraModel, volume: &HangVolume) 
         });
     }
     volume.validate()?;
-    let mut cloth_points = 0;
+    let (mut cloth_points, mut table_points) = (0, 0);
     let rod = RodFrame::of(volume);
     if let Some((u0, v0, u1, v1)) = volume.pixel_bounds(camera) {
         for v in v0..=v1 {
             let row = &depth.data[v as usize * depth.width as usize..][..depth.width as usize];
             for u in u0..=u1 {
                 if let Some(p) = camera.deproject(u, v, row[u as usize]) {
-                    if rod.holds_cloth(volume, &camera.extrinsics.transform_point(&p)) {
+                    let p = camera.extrinsics.transform_point(&p);
+                    if rod.holds_cloth(volume, &p) {
                         cloth_points += 1;
+                    } else if rod.on_table(volume, &p) {
+                        table_points += 1;
                     }
                 }
             }
         }
     }
-    Ok(HangReading { cloth_points, hanging: cloth_points >= volume.min_points })
+    let mut reading = HangReading { cloth_points, table_points, hanging: false };
+    reading.hanging = cloth_points >= volume.min_points && reading.table_share() <= volume.table.max_share;
+    Ok(reading)
 }
 
 #[cfg(test)]
@@ -216,6 +324,7 @@ mod tests {
             above: 0.08,
             beyond_ends: 0.05,
             min_points: 10,
+            table: TableZone { top_z: 0.0, clearance: 0.01, height: 0.05, reach: 0.4, max_share: 0.5 },
         }
     }
 
@@ -237,6 +346,63 @@ mod tests {
     }
 
     #[test]
+    fn cloth_on_the_table_is_counted_around_the_rods_footprint_only() {
+        let v = volume();
+        assert!(v.on_table(&Point3::new(0.0, 0.32 + 0.3, 0.03)), "beside the rod, on the table");
+        assert!(v.on_table(&Point3::new(-0.6, 0.32, 0.03)), "behind the post, within reach");
+        assert!(!v.on_table(&Point3::new(0.0, 0.32 + 0.3, 0.005)), "the table top itself");
+        assert!(!v.on_table(&Point3::new(0.0, 0.32 + 0.3, 0.08)), "above the zone");
+        assert!(!v.on_table(&Point3::new(0.0, 0.32 + 0.5, 0.03)), "out of reach across");
+        assert!(!v.on_table(&Point3::new(0.7, 0.32, 0.03)), "out of reach past the free end");
+        assert!(!v.on_table(&Point3::new(-0.3, 0.32, 0.03)), "the post's foot");
+        assert!(!v.holds_cloth(&Point3::new(0.0, 0.32 + 0.1, 0.03)), "the zones do not overlap");
+    }
+
+    #[test]
+    fn a_frame_with_most_of_its_cloth_on_the_table_is_not_hanging() {
+        // A camera 1 m above the peg looking straight down: its centre row crosses the rod.
+        let mut camera = CameraModel {
+            width: 64,
+            height: 64,
+            fx: 60.0,
+            fy: 60.0,
+            cx: 31.5,
+            cy: 31.5,
+            depth_scale: 0.001,
+            distortion_model: "plumb_bob".into(),
+            distortion_coefficients: vec![0.0; 5],
+            extrinsics: garmentflow_types::Pose::identity(),
+        };
+        camera.extrinsics.translation = Point3::new(-0.05, 0.32, 1.4);
+        camera.extrinsics.rotation =
+            nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+        let v = volume();
+        let frame = |hanging_rows: std::ops::Range<usize>, table_rows: std::ops::Range<usize>| {
+            let mut raw = vec![1400u16; 64 * 64];
+            for (i, d) in raw.iter_mut().enumerate() {
+                let row = i / 64;
+                if hanging_rows.contains(&row) {
+                    *d = 1100; // 0.30 m above the table, beside the rod
+                } else if table_rows.contains(&row) {
+                    *d = 1370; // 3 cm above the table
+                }
+            }
+            let depth = DepthImage::new(64, 64, raw).unwrap();
+            check(&depth, &camera, &v).unwrap()
+        };
+        // Rows 34–39 see cloth 0.05–0.15 m across the rod; rows 41–48 the table 0.2–0.4 m across.
+        let hung = frame(34..40, 42..43);
+        assert!(hung.hanging && hung.cloth_points > 0 && hung.table_points > 0, "{hung:?}");
+        let caught = frame(34..36, 41..48);
+        assert!(!caught.hanging && caught.cloth_points >= v.min_points, "{caught:?}");
+        assert!(caught.table_share() > 0.5);
+        let off = HangVolume { table: TableZone { max_share: 1.0, ..v.table.clone() }, ..v.clone() };
+        let depth = DepthImage::new(64, 64, vec![1400u16; 64 * 64]).unwrap();
+        let bare = check(&depth, &camera, &off).unwrap();
+        assert_eq!((bare.cloth_points, bare.table_points), (0, 0), "the bare table is not cloth");
+    }
+
+    #[test]
     fn bad_volumes_are_refused() {
         let mut v = volume();
         v.rod_end = v.rod_start;
@@ -250,5 +416,11 @@ mod tests {
         let mut v = volume();
         v.across = [0.1, 0.05];
         assert!(v.validate().is_err());
+        let mut v = volume();
+        v.table.max_share = 1.5;
+        assert!(v.validate().is_err());
+        let mut v = volume();
+        v.table.height = 0.2;
+        assert!(v.validate().is_err(), "the table zone would overlap the volume");
     }
 }

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use garmentflow_hang_check::{check, HangVolume};
+use garmentflow_hang_check::{check, HangVolume, TableZone};
 use garmentflow_types::png_io::read_gray16_into;
 use garmentflow_types::{CameraModel, DepthImage, Peg, Point3};
 
@@ -38,16 +38,19 @@ fn shipped_volume() -> HangVolume {
         above: 0.08,
         beyond_ends: 0.05,
         min_points: 100,
+        table: TableZone { top_z: 0.0, clearance: 0.015, height: 0.05, reach: 0.40, max_share: 0.5 },
     }
 }
 
-/// Every pixel, no bounding rectangle: what `check` must equal.
-fn brute_force(depth: &DepthImage<'_>, camera: &CameraModel, volume: &HangVolume) -> usize {
-    (0..depth.height)
+/// Every pixel, no bounding rectangle: what `check` must equal (around the rod, on the table).
+fn brute_force(depth: &DepthImage<'_>, camera: &CameraModel, volume: &HangVolume) -> (usize, usize) {
+    let points: Vec<Point3> = (0..depth.height)
         .flat_map(|v| (0..depth.width).map(move |u| (u, v)))
         .filter_map(|(u, v)| camera.deproject(u, v, depth.data[(v * depth.width + u) as usize]))
-        .filter(|p| volume.holds_cloth(&camera.extrinsics.transform_point(p)))
-        .count()
+        .map(|p| camera.extrinsics.transform_point(&p))
+        .collect();
+    let around = points.iter().filter(|p| volume.holds_cloth(p)).count();
+    (around, points.iter().filter(|p| volume.on_table(p)).count())
 }
 
 #[test]
@@ -62,8 +65,24 @@ fn a_shirt_on_the_peg_is_seen_hanging_and_one_that_slid_off_is_not() {
     // A wide margin either way: the threshold is not tuned to these two frames.
     assert!(on.cloth_points >= 4 * volume.min_points, "{on:?}");
     assert!(off.cloth_points * 4 <= volume.min_points, "{off:?}");
-    assert_eq!(on.cloth_points, brute_force(&hanging, &camera, &volume));
-    assert_eq!(off.cloth_points, brute_force(&fallen, &camera, &volume));
+    assert_eq!((on.cloth_points, on.table_points), brute_force(&hanging, &camera, &volume));
+    assert_eq!((off.cloth_points, off.table_points), brute_force(&fallen, &camera, &volume));
+    // The shirt that slid off lies on the table beside the post; the one on the peg hangs.
+    assert!(off.table_points > volume.min_points, "{off:?}");
+    assert!(on.table_share() < 0.5, "{on:?}");
+}
+
+#[test]
+fn a_garment_caught_by_a_corner_with_the_rest_on_the_table_is_not_hanging() {
+    let camera = CameraModel::from_yaml_file(&config("peg_camera.yaml")).unwrap();
+    let volume = shipped_volume();
+    let frame = depth("on_the_table.png");
+    let caught = check(&frame, &camera, &volume).unwrap();
+    // Enough cloth around the rod for the count alone to say "hanging"…
+    assert!(caught.cloth_points >= volume.min_points, "{caught:?}");
+    // …but most of what the camera sees lies on the table.
+    assert!(caught.table_share() > 0.8 && !caught.hanging, "{caught:?}");
+    assert_eq!((caught.cloth_points, caught.table_points), brute_force(&frame, &camera, &volume));
 }
 
 #[test]

@@ -194,6 +194,7 @@ pub fn hang_message(s: &HangState, frame: &MetadataParameters) -> (MetadataParam
     let mut m = super::frame_metadata(frame);
     m.insert("hanging".into(), Parameter::Bool(s.hanging));
     m.insert("cloth_points".into(), Parameter::Integer(s.cloth_points.min(i64::MAX as u64) as i64));
+    m.insert("table_points".into(), Parameter::Integer(s.table_points.min(i64::MAX as u64) as i64));
     m.insert("held_ms".into(), Parameter::Integer(s.held.as_millis().min(i64::MAX as u128) as i64));
     (m, Payload::U8(Vec::new()))
 }
@@ -211,6 +212,7 @@ pub fn read_hang(m: &MetadataParameters) -> eyre::Result<HangState> {
     Ok(HangState {
         hanging,
         cloth_points: count("cloth_points")?,
+        table_points: count("table_points")?,
         held: std::time::Duration::from_millis(count("held_ms")?),
     })
 }
@@ -312,7 +314,12 @@ mod tests {
         };
         let (m, p) = robot_state_message(&robot);
         assert_eq!(read_robot_state(&m, &p.into_arrow()).unwrap(), robot);
-        let hang = HangState { hanging: true, cloth_points: 1234, held: std::time::Duration::from_millis(1500) };
+        let hang = HangState {
+            hanging: true,
+            cloth_points: 1234,
+            table_points: 56,
+            held: std::time::Duration::from_millis(1500),
+        };
         let (m, _) = hang_message(&hang, &MetadataParameters::new());
         assert_eq!(read_hang(&m).unwrap(), hang);
         let mut partial = m.clone();

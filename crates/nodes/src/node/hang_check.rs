@@ -34,7 +34,7 @@ impl Node for HangCheckNode {
     const OUTPUTS: &'static [Port] = &[Port {
         name: "hang",
         payload: "UInt8, empty",
-        about: "`hanging`, `cloth_points`, `held_ms` (hanging without a break up to this frame)",
+        about: "`hanging`, `cloth_points` (around the rod), `table_points` (on the table around it), `held_ms` (hanging without a break up to this frame)",
     }];
     type Args = HangCheckArgs;
 
@@ -72,7 +72,12 @@ impl Stage for HangCheck {
             self.since_ns = None;
             Duration::ZERO
         };
-        let state = HangState { hanging: reading.hanging, cloth_points: reading.cloth_points as u64, held };
+        let state = HangState {
+            hanging: reading.hanging,
+            cloth_points: reading.cloth_points as u64,
+            table_points: reading.table_points as u64,
+            held,
+        };
         let (m, p) = hang_message(&state, meta);
         out.send("hang", m, p);
         Ok(())
