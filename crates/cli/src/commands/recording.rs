@@ -41,8 +41,9 @@ pub struct ReplayArgs {
     /// The node whose recorded outputs replace it.
     #[arg(long)]
     replace: String,
-    /// The dataflow to run; default: the one attached to the recording (written, hidden, in the
-    /// current folder: run the replay where the recorded dataflow's relative paths hold).
+    /// The dataflow to run; default: the one attached to the recording, run (written, hidden)
+    /// in the folder of the dataflow it was recorded from, so that its relative paths hold; in
+    /// the current folder when that folder is not on this machine (it says so).
     #[arg(long)]
     dataflow: Option<PathBuf>,
     /// Record the replayed run's outputs to this MCAP file (compare it with the recording).
@@ -208,18 +209,34 @@ fn recorder_node(output: &Path, dataflow: Option<&Path>, topics: &[String]) -> V
     Value::Mapping(node)
 }
 
-fn write_and_run(doc: &Value, path: &Path, stop_after: Option<&str>) -> ExitCode {
-    match run_written(doc, path, stop_after) {
+fn write_and_run(doc: &Value, path: &Path, origin: &Path, stop_after: Option<&str>) -> ExitCode {
+    match run_written(doc, path, origin, stop_after) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => fail(e),
     }
 }
 
-fn run_written(doc: &Value, path: &Path, stop_after: Option<&str>) -> Result<(), String> {
-    let text = match serde_yaml::to_string(doc) {
-        Ok(t) => format!("# written by garmentflow: edit the original, not this file\n{t}"),
-        Err(e) => return Err(e.to_string()),
-    };
+/// The line of a written dataflow that names the original it was made from (a replay of a
+/// recording runs its attached dataflow in the original's folder, so relative paths hold).
+const ORIGIN: &str = "# from: ";
+
+/// The original a written dataflow names on its [`ORIGIN`] line.
+fn origin_of(text: &[u8]) -> Option<PathBuf> {
+    let text = std::str::from_utf8(text).ok()?;
+    text.lines().take_while(|l| l.starts_with('#')).find_map(|l| l.strip_prefix(ORIGIN)).map(PathBuf::from)
+}
+
+/// The text of a dataflow written from `origin`: a header naming it, then the YAML.
+fn written_text(doc: &Value, origin: &Path) -> Result<String, String> {
+    let yaml = serde_yaml::to_string(doc).map_err(|e| e.to_string())?;
+    Ok(format!(
+        "# written by garmentflow: edit the original, not this file\n{ORIGIN}{}\n{yaml}",
+        absolute(origin).display()
+    ))
+}
+
+fn run_written(doc: &Value, path: &Path, origin: &Path, stop_after: Option<&str>) -> Result<(), String> {
+    let text = written_text(doc, origin)?;
     if let Err(e) = std::fs::write(path, text) {
         return Err(format!("{}: cannot write: {e}", path.display()));
     }
@@ -306,7 +323,24 @@ pub fn record(args: &RecordArgs) -> ExitCode {
     // replay drops the recorder.
     let recorder = recorder_node(&args.output, Some(&written), &topics);
     nodes(&mut doc).push(recorder);
-    write_and_run(&doc, &written, args.stop_after.as_deref())
+    write_and_run(&doc, &written, &args.dataflow, args.stop_after.as_deref())
+}
+
+/// Where a recording's attached dataflow runs: beside the original it was recorded from, when
+/// that folder is here (its relative paths are the original's), else in the current folder.
+fn attached_folder(recording: &Path, attached: &[u8]) -> PathBuf {
+    match origin_of(attached) {
+        Some(original) if original.parent().is_some_and(Path::is_dir) => original,
+        Some(original) => {
+            eprintln!(
+                "{}: recorded from {}, which is not here: its relative paths are taken from the current folder",
+                recording.display(),
+                original.display()
+            );
+            PathBuf::from("dataflow.yml")
+        }
+        None => PathBuf::from("dataflow.yml"),
+    }
 }
 
 /// `garmentflow replay`.
@@ -320,7 +354,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
         },
         None => match read_attachment(&args.recording, "dataflow.yml") {
             Ok(Some(bytes)) => match serde_yaml::from_slice::<Value>(&bytes) {
-                Ok(doc) if doc["nodes"].is_sequence() => (doc, PathBuf::from("dataflow.yml")),
+                Ok(doc) if doc["nodes"].is_sequence() => (doc, attached_folder(&args.recording, &bytes)),
                 _ => return fail(format!("{}: the attached dataflow.yml is not a dataflow", args.recording.display())),
             },
             Ok(None) => return fail(format!("{}: no dataflow attached; pass --dataflow", args.recording.display())),
@@ -389,18 +423,27 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
             None => args.topics.clone(),
         }
     };
+    // Topics named with --topic are compared as named (one the recording lacks is missing
+    // frames); the default set is what the recording holds of the downstream nodes. Settled
+    // before the run: a check that cannot be made is refused before dora starts.
+    let plan = if args.check {
+        let topics = if args.topics.is_empty() { Topics::HeldOf(&checked) } else { Topics::Only(&checked) };
+        match plan_check(&args.recording, topics, &tolerance) {
+            Ok(plan) => Some(plan),
+            Err(e) => return cannot_check(e),
+        }
+    } else {
+        None
+    };
     if let Some(out) = &output {
         nodes(&mut doc).push(recorder_node(out, None, &replayed));
     }
     let written = written_beside(&beside, &stem, "replay");
-    if let Err(e) = run_written(&doc, &written, args.stop_after.as_deref()) {
+    if let Err(e) = run_written(&doc, &written, &beside, args.stop_after.as_deref()) {
         return fail(e);
     }
-    // Topics named with --topic are compared as named (one the recording lacks is missing
-    // frames); the default set is what the recording holds of the downstream nodes.
-    let topics = if args.topics.is_empty() { Topics::HeldOf(&checked) } else { Topics::Only(&checked) };
-    match (&output, args.check) {
-        (Some(out), true) => check(&args.recording, out, topics, &tolerance),
+    match (&output, plan) {
+        (Some(out), Some(plan)) => run_check(&plan, out, &tolerance),
         _ => ExitCode::SUCCESS,
     }
 }
@@ -415,23 +458,33 @@ enum Topics<'a> {
     HeldOf(&'a [String]),
 }
 
-/// Compares `got` with `expected`, prints the comparison, and exits 1 on any difference.
-fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> ExitCode {
-    let read = |p: &Path| {
-        garmentflow_recording::read_file(p).and_then(|bytes| garmentflow_recording::read_messages(&bytes, p))
-    };
-    let (e, g) = match (read(expected), read(got)) {
-        (Ok(e), Ok(g)) => (e, g),
-        (Err(err), _) | (_, Err(err)) => return cannot_check(err),
-    };
+/// What a check compares, settled before anything runs: the expected recording, read, and the
+/// topics (None: every topic either recording holds).
+struct CheckPlan {
+    expected_path: PathBuf,
+    expected: Vec<garmentflow_recording::Message>,
+    topics: Option<Vec<String>>,
+}
+
+fn read_recording(p: &Path) -> Result<Vec<garmentflow_recording::Message>, String> {
+    garmentflow_recording::read_file(p)
+        .and_then(|bytes| garmentflow_recording::read_messages(&bytes, p))
+        .map_err(|e| e.to_string())
+}
+
+/// Reads the expected recording and decides what to compare, refusing a check that could only
+/// fail to start (nothing of the replayed nodes recorded, a tolerance for a topic not compared)
+/// before a replay spends minutes running.
+fn plan_check(expected: &Path, topics: Topics, tolerance: &Tolerance) -> Result<CheckPlan, String> {
+    let e = read_recording(expected)?;
+    let held: std::collections::BTreeSet<&str> = e.iter().map(|m| m.topic.as_str()).collect();
     let topics: Option<Vec<String>> = match topics {
         Topics::All => None,
         Topics::Only(list) => Some(list.to_vec()),
         Topics::HeldOf(list) => {
-            let held: std::collections::BTreeSet<&str> = e.iter().map(|m| m.topic.as_str()).collect();
             let kept: Vec<String> = list.iter().filter(|t| held.contains(t.as_str())).cloned().collect();
             if kept.is_empty() {
-                return cannot_check(format!(
+                return Err(format!(
                     "{}: the recording holds no output of the replayed nodes: nothing to check (record them: \
                      garmentflow record without --topic records every output)",
                     expected.display()
@@ -440,12 +493,28 @@ fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> 
             Some(kept)
         }
     };
-    let comparison: Comparison = compare_recordings(&e, &g, topics.as_deref(), tolerance);
+    // With every topic compared, a tolerance must name one the expected recording holds (the
+    // other recording is not there yet when a replay plans its check).
+    let compared = |t: &str| topics.as_ref().map_or(held.contains(t), |list| list.iter().any(|c| c == t));
+    if let Some(t) = tolerance.topics.keys().find(|t| !compared(t)) {
+        return Err(format!("--tolerance-of {t}: not a compared topic"));
+    }
+    Ok(CheckPlan { expected_path: expected.to_path_buf(), expected: e, topics })
+}
+
+/// Compares `got` with the plan's recording, prints the comparison, and exits 1 on any
+/// difference (2 when there is nothing to compare).
+fn run_check(plan: &CheckPlan, got: &Path, tolerance: &Tolerance) -> ExitCode {
+    let expected = plan.expected_path.display();
+    let g = match read_recording(got) {
+        Ok(g) => g,
+        Err(e) => return cannot_check(e),
+    };
+    let comparison: Comparison = compare_recordings(&plan.expected, &g, plan.topics.as_deref(), tolerance);
     let absent = comparison.absent();
     if !absent.is_empty() {
         return cannot_check(format!(
-            "neither {} nor {} holds {}: nothing to compare",
-            expected.display(),
+            "neither {expected} nor {} holds {}: nothing to compare",
             got.display(),
             absent.join(", ")
         ));
@@ -454,9 +523,9 @@ fn check(expected: &Path, got: &Path, topics: Topics, tolerance: &Tolerance) -> 
         return cannot_check(format!("--tolerance-of {t}: not a compared topic"));
     }
     if comparison.frames() == 0 {
-        return cannot_check(format!("{} and {} hold no frames to compare", expected.display(), got.display()));
+        return cannot_check(format!("{expected} and {} hold no frames to compare", got.display()));
     }
-    println!("{} against {}:\n{comparison}", got.display(), expected.display());
+    println!("{} against {expected}:\n{comparison}", got.display());
     if comparison.agrees() {
         ExitCode::SUCCESS
     } else {
@@ -471,5 +540,32 @@ pub fn compare(args: &CompareArgs) -> ExitCode {
         Err(e) => return cannot_check(e),
     };
     let topics = if args.topics.is_empty() { Topics::All } else { Topics::Only(&args.topics) };
-    check(&args.expected, &args.got, topics, &tolerance)
+    match plan_check(&args.expected, topics, &tolerance) {
+        Ok(plan) => run_check(&plan, &args.got, &tolerance),
+        Err(e) => cannot_check(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_written_dataflow_names_its_original_and_a_replay_runs_beside_it_when_it_is_here() {
+        let doc: Value = serde_yaml::from_str("nodes:\n  - id: a\n    path: x\n").unwrap();
+        let here = std::env::temp_dir().join(format!("gf-origin-{}", std::process::id()));
+        std::fs::create_dir_all(&here).unwrap();
+        let original = here.join("cell.yml");
+        let text = written_text(&doc, &original).unwrap();
+        assert_eq!(origin_of(text.as_bytes()), Some(original.clone()));
+        let reread: Value = serde_yaml::from_str(&text).unwrap();
+        assert_eq!(reread, doc, "the header is comments only");
+        assert_eq!(attached_folder(Path::new("run.mcap"), text.as_bytes()), original);
+        // Recorded on another machine: the current folder.
+        let gone = written_text(&doc, Path::new("/nowhere/at/all/cell.yml")).unwrap();
+        assert_eq!(attached_folder(Path::new("run.mcap"), gone.as_bytes()), PathBuf::from("dataflow.yml"));
+        // Recorded before the header existed.
+        assert_eq!(attached_folder(Path::new("run.mcap"), b"nodes: []\n"), PathBuf::from("dataflow.yml"));
+        std::fs::remove_dir_all(here).unwrap();
+    }
 }
