@@ -46,7 +46,8 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
     let dir = std::env::temp_dir().join(format!("gf-dora-sim-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let flow = dataflow(&dir);
-    // The tree takes ~20 s of simulated time; the margin is for a loaded machine.
+    // The tree takes ~30 s of simulated time to its verdict (6 s of it the hang check's wait); the
+    // margin is for a loaded machine.
     let logs = run_dora(&flow, &dir, "75s");
 
     let messages = read_recording(&dir.join("run.mcap")).unwrap();

@@ -168,6 +168,9 @@ struct RodFrame {
     length: f64,
     across_unit: Option<Vector3<f64>>,
     bar: f64,
+    /// The rod seen from above: its horizontal direction (none for a vertical rod) and length.
+    footprint_unit: Option<Vector3<f64>>,
+    footprint: f64,
 }
 
 impl RodFrame {
@@ -177,7 +180,15 @@ impl RodFrame {
         let along_unit = axis / length;
         // Horizontal, perpendicular to the rod (none for a vertical rod: every offset is 0).
         let across_unit = Vector3::z().cross(&along_unit).try_normalize(1e-9);
-        Self { along_unit, length, across_unit, bar: v.radius * std::f64::consts::SQRT_2 + v.bar_clearance }
+        let flat = Vector3::new(along_unit.x, along_unit.y, 0.0);
+        Self {
+            along_unit,
+            length,
+            across_unit,
+            bar: v.radius * std::f64::consts::SQRT_2 + v.bar_clearance,
+            footprint_unit: flat.try_normalize(1e-9),
+            footprint: flat.norm() * length,
+        }
     }
 
     fn holds_cloth(&self, v: &HangVolume, p: &Point3) -> bool {
@@ -212,11 +223,7 @@ impl RodFrame {
         }
         // Horizontal distance to the rod's footprint (the rod seen from above).
         let d = Vector3::new(p.x - v.rod_start.x, p.y - v.rod_start.y, 0.0);
-        let along = Vector3::new(self.along_unit.x, self.along_unit.y, 0.0);
-        let footprint = along.norm() * self.length;
-        let along = along.try_normalize(1e-9);
-        let t_along = along.map_or(0.0, |a| d.dot(&a).clamp(0.0, footprint));
-        let nearest = along.map_or(Vector3::zeros(), |a| a * t_along);
+        let nearest = self.footprint_unit.map_or(Vector3::zeros(), |a| a * d.dot(&a).clamp(0.0, self.footprint));
         if (d - nearest).norm() > t.reach {
             return false;
         }
@@ -355,7 +362,10 @@ mod tests {
         assert!(!v.on_table(&Point3::new(0.0, 0.32 + 0.5, 0.03)), "out of reach across");
         assert!(!v.on_table(&Point3::new(0.7, 0.32, 0.03)), "out of reach past the free end");
         assert!(!v.on_table(&Point3::new(-0.3, 0.32, 0.03)), "the post's foot");
-        assert!(!v.holds_cloth(&Point3::new(0.0, 0.32 + 0.1, 0.03)), "the zones do not overlap");
+        let between = Point3::new(0.0, 0.32 + 0.1, 0.075);
+        assert!(!v.on_table(&between) && !v.holds_cloth(&between), "between the zones: neither");
+        let low = Point3::new(0.0, 0.32 + 0.1, 0.03);
+        assert!(v.on_table(&low) && !v.holds_cloth(&low), "the zones do not overlap");
     }
 
     #[test]
@@ -397,6 +407,22 @@ mod tests {
         assert!(!caught.hanging && caught.cloth_points >= v.min_points, "{caught:?}");
         assert!(caught.table_share() > 0.5);
         let off = HangVolume { table: TableZone { max_share: 1.0, ..v.table.clone() }, ..v.clone() };
+        let depth_of_caught = {
+            let mut raw = vec![1400u16; 64 * 64];
+            for (i, d) in raw.iter_mut().enumerate() {
+                let row = i / 64;
+                *d = if (34..36).contains(&row) {
+                    1100
+                } else if (41..48).contains(&row) {
+                    1370
+                } else {
+                    1400
+                };
+            }
+            DepthImage::new(64, 64, raw).unwrap()
+        };
+        let counted = check(&depth_of_caught, &camera, &off).unwrap();
+        assert!(counted.hanging && counted.table_points == caught.table_points, "max_share 1 is off: {counted:?}");
         let depth = DepthImage::new(64, 64, vec![1400u16; 64 * 64]).unwrap();
         let bare = check(&depth, &camera, &off).unwrap();
         assert_eq!((bare.cloth_points, bare.table_points), (0, 0), "the bare table is not cloth");

@@ -69,7 +69,7 @@ fn a_shirt_on_the_peg_is_seen_hanging_and_one_that_slid_off_is_not() {
     assert_eq!((off.cloth_points, off.table_points), brute_force(&fallen, &camera, &volume));
     // The shirt that slid off lies on the table beside the post; the one on the peg hangs.
     assert!(off.table_points > volume.min_points, "{off:?}");
-    assert!(on.table_share() < 0.5, "{on:?}");
+    assert!(on.table_share() < volume.table.max_share, "{on:?}");
 }
 
 #[test]

@@ -458,11 +458,11 @@ enum Topics<'a> {
     HeldOf(&'a [String]),
 }
 
-/// What a check compares, settled before anything runs: the expected recording, read, and the
-/// topics (None: every topic either recording holds).
+/// What a check compares, settled before anything runs: the expected recording and the topics
+/// (None: every topic either recording holds). The recordings are decoded when compared, so
+/// that a replay does not hold one in memory while dora runs.
 struct CheckPlan {
-    expected_path: PathBuf,
-    expected: Vec<garmentflow_recording::Message>,
+    expected: PathBuf,
     topics: Option<Vec<String>>,
 }
 
@@ -477,7 +477,7 @@ fn read_recording(p: &Path) -> Result<Vec<garmentflow_recording::Message>, Strin
 /// before a replay spends minutes running.
 fn plan_check(expected: &Path, topics: Topics, tolerance: &Tolerance) -> Result<CheckPlan, String> {
     let e = read_recording(expected)?;
-    let held: std::collections::BTreeSet<&str> = e.iter().map(|m| m.topic.as_str()).collect();
+    let held: std::collections::BTreeSet<String> = e.into_iter().map(|m| m.topic).collect();
     let topics: Option<Vec<String>> = match topics {
         Topics::All => None,
         Topics::Only(list) => Some(list.to_vec()),
@@ -493,24 +493,25 @@ fn plan_check(expected: &Path, topics: Topics, tolerance: &Tolerance) -> Result<
             Some(kept)
         }
     };
-    // With every topic compared, a tolerance must name one the expected recording holds (the
-    // other recording is not there yet when a replay plans its check).
-    let compared = |t: &str| topics.as_ref().map_or(held.contains(t), |list| list.iter().any(|c| c == t));
-    if let Some(t) = tolerance.topics.keys().find(|t| !compared(t)) {
-        return Err(format!("--tolerance-of {t}: not a compared topic"));
+    // With a list, a tolerance must name one of it; with every topic compared, the other
+    // recording may hold it, so that is settled by the comparison.
+    if let Some(list) = &topics {
+        if let Some(t) = tolerance.topics.keys().find(|t| !list.contains(t)) {
+            return Err(format!("--tolerance-of {t}: not a compared topic"));
+        }
     }
-    Ok(CheckPlan { expected_path: expected.to_path_buf(), expected: e, topics })
+    Ok(CheckPlan { expected: expected.to_path_buf(), topics })
 }
 
 /// Compares `got` with the plan's recording, prints the comparison, and exits 1 on any
 /// difference (2 when there is nothing to compare).
 fn run_check(plan: &CheckPlan, got: &Path, tolerance: &Tolerance) -> ExitCode {
-    let expected = plan.expected_path.display();
-    let g = match read_recording(got) {
-        Ok(g) => g,
-        Err(e) => return cannot_check(e),
+    let expected = plan.expected.display();
+    let (e, g) = match (read_recording(&plan.expected), read_recording(got)) {
+        (Ok(e), Ok(g)) => (e, g),
+        (Err(err), _) | (_, Err(err)) => return cannot_check(err),
     };
-    let comparison: Comparison = compare_recordings(&plan.expected, &g, plan.topics.as_deref(), tolerance);
+    let comparison: Comparison = compare_recordings(&e, &g, plan.topics.as_deref(), tolerance);
     let absent = comparison.absent();
     if !absent.is_empty() {
         return cannot_check(format!(

@@ -199,7 +199,8 @@ pub fn hang_message(s: &HangState, frame: &MetadataParameters) -> (MetadataParam
     (m, Payload::U8(Vec::new()))
 }
 
-/// A `hang` message back into its fields; every one must be there.
+/// A `hang` message back into its fields; every one must be there but `table_points` (0 when
+/// absent, as in recordings from before it was sent).
 pub fn read_hang(m: &MetadataParameters) -> eyre::Result<HangState> {
     let hanging = match m.get("hanging") {
         Some(Parameter::Bool(b)) => *b,
@@ -212,7 +213,8 @@ pub fn read_hang(m: &MetadataParameters) -> eyre::Result<HangState> {
     Ok(HangState {
         hanging,
         cloth_points: count("cloth_points")?,
-        table_points: count("table_points")?,
+        // Absent in recordings made before the hang check counted the table: none counted.
+        table_points: if m.contains_key("table_points") { count("table_points")? } else { 0 },
         held: std::time::Duration::from_millis(count("held_ms")?),
     })
 }
@@ -325,6 +327,11 @@ mod tests {
         let mut partial = m.clone();
         partial.remove("held_ms");
         assert!(read_hang(&partial).unwrap_err().to_string().contains("held_ms"));
+        let mut older = m.clone();
+        older.remove("table_points");
+        assert_eq!(read_hang(&older).unwrap(), HangState { table_points: 0, ..hang }, "a recording from before");
+        older.insert("table_points".into(), Parameter::String("many".into()));
+        assert!(read_hang(&older).unwrap_err().to_string().contains("table_points"));
 
         let idle = RobotState { fault: None, refused: None, busy: false, ..robot };
         let (m, p) = robot_state_message(&idle);
