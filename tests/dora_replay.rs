@@ -271,25 +271,28 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     let looped = poses(&read_recording(&dir.join("looped.mcap")).unwrap());
     assert!(looped.len() > 3, "a looping camera gave only {} poses in 4 s", looped.len());
     // A replay check that cannot start exits 2 and names the file, before any dataflow runs.
-    let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
-        .args(["replay", "run.mcap", "--replace", "nothing", "--check"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{text}");
+    let refused = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_garmentflow")).args(args).current_dir(&dir).output().unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let (code, text) = refused(&["replay", "run.mcap", "--replace", "nothing", "--check"]);
+    assert_eq!(code, Some(2), "{text}");
     assert!(text.contains("run.mcap's attached dataflow has no node `nothing`"), "{text}");
     // So does a check that could only be refused after the run (a tolerance for a topic the
     // recording holds but a replay of the camera does not compare: the camera's own output):
     // refused before dora starts, so nothing is recorded.
-    let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
-        .args(["replay", "run.mcap", "--replace", "camera", "--check", "--tolerance-of", "camera/depth=0.1"])
-        .args(["-o", "out/never.mcap"])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{text}");
+    let (code, text) = refused(&[
+        "replay",
+        "run.mcap",
+        "--replace",
+        "camera",
+        "--check",
+        "--tolerance-of",
+        "camera/depth=0.1",
+        "-o",
+        "out/never.mcap",
+    ]);
+    assert_eq!(code, Some(2), "{text}");
     assert!(text.contains("--tolerance-of camera/depth: not a compared topic"), "{text}");
     assert!(!dir.join("out/never.mcap").exists(), "the dataflow ran before the check was refused");
     // Ctrl-C, as a terminal sends it (SIGINT to the whole process group): dora stops the nodes,
