@@ -107,6 +107,11 @@ pub struct Tree<W> {
     pub(crate) root: usize,
     pub(crate) failure: Option<Failure>,
     pub(crate) file: PathBuf,
+    /// Set by [`Tree::interrupt`]: the reason the running leaves fail at the next tick.
+    pub(crate) interrupt: Option<String>,
+    /// An error at tick (a control's port missing or unparsable, impossible thresholds): where
+    /// BT.CPP throws, the tree stops — every node fails from then on and the tree is halted.
+    pub(crate) fault: Option<Failure>,
 }
 
 impl<W> Tree<W> {
@@ -122,12 +127,48 @@ impl<W> Tree<W> {
 
     /// Ticks the root once at time `now`.
     pub fn tick(&mut self, world: &mut W, now: Duration) -> Status {
-        self.tick_node(self.root, world, now)
+        let status = self.tick_node(self.root, world, now);
+        self.interrupt = None;
+        if self.fault.is_some() {
+            self.halt(world, now);
+            return Status::Failure;
+        }
+        status
+    }
+
+    /// The error that stopped the tree, if one did (see [`Tree::tick`]): it is not a failure
+    /// a retry may recover from, since the tree itself is wrong at that node.
+    pub fn fault(&self) -> Option<&Failure> {
+        self.fault.as_ref()
     }
 
     /// Halts every running node (the tree can be ticked again afterwards, from the start).
     pub fn halt(&mut self, world: &mut W, now: Duration) {
         self.halt_node(self.root, world, now);
+    }
+
+    /// Halts the running leaves only: each stops what it started and starts afresh at the next
+    /// tick, from the world as it then is, while every control keeps its place (the sequence its
+    /// child, the retry its attempt, the timeout its start). What an operator's pause needs: the
+    /// arm stops, and on resume the motion under way is planned again from the measured joints
+    /// instead of the stale one being carried on.
+    pub fn restart_running_leaves(&mut self, world: &mut W, now: Duration) {
+        let running: Vec<usize> = (0..self.slots.len())
+            .filter(|&i| {
+                matches!(self.slots[i].behaviour, Behaviour::Leaf(_)) && self.slots[i].status == NodeStatus::Running
+            })
+            .collect();
+        for i in running {
+            self.halt_node(i, world, now);
+        }
+    }
+
+    /// Makes every leaf still running at the next tick fail with `reason` (halted first, as a
+    /// reactive parent would halt it): the tree then does what it does with that failure, e.g.
+    /// the enclosing retry starts its next attempt. Leaves that start during that tick run
+    /// normally. An operator's "retry".
+    pub fn interrupt(&mut self, reason: impl Into<String>) {
+        self.interrupt = Some(reason.into());
     }
 
     /// True while the root is running.
@@ -179,6 +220,13 @@ impl<W> Tree<W> {
         Status::Failure
     }
 
+    /// An error at tick: recorded as the last failure and as the tree's fault.
+    fn tick_error(&mut self, i: usize, reason: String, now: Duration) -> Status {
+        self.record_failure(i, reason, now);
+        self.fault = self.failure.clone();
+        Status::Failure
+    }
+
     /// Reads a control's own input port (literal or `{key}`).
     fn control_input<T: PortValue>(&self, i: usize, port: &str) -> Result<T, String> {
         let slot = &self.slots[i];
@@ -196,6 +244,9 @@ impl<W> Tree<W> {
     }
 
     pub(crate) fn tick_node(&mut self, i: usize, world: &mut W, now: Duration) -> Status {
+        if self.fault.is_some() {
+            return Status::Failure; // unwinding after an error at tick: no node runs
+        }
         let status = match &self.slots[i].behaviour {
             Behaviour::Leaf(_) => self.tick_leaf(i, world, now),
             Behaviour::SubTree => {
@@ -216,6 +267,12 @@ impl<W> Tree<W> {
     }
 
     fn tick_leaf(&mut self, i: usize, world: &mut W, now: Duration) -> Status {
+        if self.slots[i].status == NodeStatus::Running {
+            if let Some(reason) = self.interrupt.clone() {
+                self.halt_node(i, world, now);
+                return self.record_failure(i, reason, now);
+            }
+        }
         let Tree { slots, board, failure, .. } = self;
         let slot = &mut slots[i];
         let starting = slot.status != NodeStatus::Running;
@@ -365,11 +422,11 @@ impl<W> Tree<W> {
         let (success_need, failure_need) =
             match (self.control_input::<i64>(i, "success_count"), self.control_input::<i64>(i, "failure_count")) {
                 (Ok(s), Ok(f)) => (threshold(s), threshold(f)),
-                (Err(e), _) | (_, Err(e)) => return self.record_failure(i, e, now),
+                (Err(e), _) | (_, Err(e)) => return self.tick_error(i, e, now),
             };
         if success_need > n || failure_need > n {
             let reason = format!("thresholds {success_need}/{failure_need} exceed its {n} children");
-            return self.record_failure(i, reason, now);
+            return self.tick_error(i, reason, now);
         }
         if self.progress(i).done.len() != n as usize {
             self.progress(i).done = vec![false; n as usize];
@@ -414,7 +471,7 @@ impl<W> Tree<W> {
     fn repeat(&mut self, i: usize, world: &mut W, now: Duration, port: &str, until: Status) -> Status {
         let max = match self.control_input::<i64>(i, port) {
             Ok(m) => m,
-            Err(e) => return self.record_failure(i, e, now),
+            Err(e) => return self.tick_error(i, e, now),
         };
         let c = self.child(i, 0);
         // `until` is the exhausted result: Failure for retry, Success for repeat.
@@ -444,11 +501,12 @@ impl<W> Tree<W> {
     fn timeout(&mut self, i: usize, world: &mut W, now: Duration) -> Status {
         let msec = match self.control_input::<u64>(i, "msec") {
             Ok(m) => m,
-            Err(e) => return self.record_failure(i, e, now),
+            Err(e) => return self.tick_error(i, e, now),
         };
         let started = *self.progress(i).started.get_or_insert(now);
         let c = self.child(i, 0);
-        if now.saturating_sub(started) >= Duration::from_millis(msec) {
+        // `msec="0"` is no timeout at all, as in BT.CPP (it sets no timer then).
+        if msec > 0 && now.saturating_sub(started) >= Duration::from_millis(msec) {
             self.halt_node(c, world, now);
             self.progress(i).started = None;
             return self.record_failure(i, format!("timed out after {msec} ms"), now);

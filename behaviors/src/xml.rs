@@ -89,7 +89,15 @@ impl<W: 'static> Tree<W> {
         let Some(&main_node) = builder.trees.get(&main) else {
             return Err(builder.error(root, format!("main_tree_to_execute names `{main}`, which is not defined")));
         };
-        let mut tree = Tree { slots: Vec::new(), board: Blackboard::new(), root: 0, failure: None, file: path.into() };
+        let mut tree = Tree {
+            slots: Vec::new(),
+            board: Blackboard::new(),
+            root: 0,
+            failure: None,
+            file: path.into(),
+            interrupt: None,
+            fault: None,
+        };
         let mut stack = vec![main.clone()];
         tree.root = builder.tree_body(&mut tree, main_node, 0, &mut stack)?;
         Ok(tree)

@@ -317,3 +317,72 @@ fn set_blackboard_writes_the_entry_its_output_key_names() {
     assert_eq!(w.take_log(), ["first read 2.5", "last read 4"]);
     assert_eq!(t.blackboard().get::<f64>("y"), Ok(Some(5.0)));
 }
+
+#[test]
+fn restarting_the_running_leaves_keeps_every_control_in_its_place() {
+    let mut t = tree(
+        r#"<RetryUntilSuccessful name="retry" num_attempts="3"><Sequence><Step name="a"/><Step name="b"/><Step name="c"/></Sequence></RetryUntilSuccessful>"#,
+    );
+    let mut w = World::default();
+    w.script("a", &[Failure]);
+    w.script("b", &[Running, Running, Success]);
+    assert_eq!(t.tick(&mut w, ms(0)), Running);
+    assert_eq!(t.snapshot().attempts[0].attempt, 2);
+    assert_eq!(w.take_log(), ["tick a", "tick a", "tick b"]);
+    t.restart_running_leaves(&mut w, ms(1));
+    assert_eq!(w.take_log(), ["halt b"], "only the running leaf is halted");
+    assert!(t.snapshot().running.is_empty());
+    assert_eq!(t.tick(&mut w, ms(2)), Running);
+    assert_eq!(w.take_log(), ["tick b"], "b starts again; a, done, is not run again");
+    assert_eq!(t.snapshot().attempts[0].attempt, 2, "the retry keeps its attempt");
+    assert_eq!(t.tick(&mut w, ms(3)), Success);
+    assert_eq!(w.take_log(), ["tick b", "tick c"]);
+}
+
+#[test]
+fn an_interrupt_fails_the_running_leaf_once_and_the_retry_starts_its_next_attempt() {
+    let mut t = tree(
+        r#"<RetryUntilSuccessful name="retry" num_attempts="3"><Sequence><Step name="a"/><Step name="b"/></Sequence></RetryUntilSuccessful>"#,
+    );
+    let mut w = World::default();
+    w.script("b", &[Running, Running]);
+    assert_eq!(t.tick(&mut w, ms(0)), Running);
+    w.take_log();
+    t.interrupt("retry asked for by the operator");
+    assert_eq!(t.tick(&mut w, ms(1)), Running);
+    assert_eq!(
+        w.take_log(),
+        ["halt b", "tick a", "tick b"],
+        "b is halted and fails; attempt 2 starts in the same tick and runs normally"
+    );
+    assert_eq!(t.snapshot().attempts[0].attempt, 2);
+    let failure = t.snapshot().last_failure.unwrap();
+    assert_eq!((failure.node.as_str(), failure.reason.as_str()), ("b", "retry asked for by the operator"));
+    assert_eq!(t.tick(&mut w, ms(2)), Success, "the interrupt is spent: b runs to its end");
+}
+
+#[test]
+fn a_timeout_of_zero_is_no_timeout_as_in_bt_cpp() {
+    let mut t = tree(r#"<Timeout msec="0"><Step name="slow"/></Timeout>"#);
+    let mut w = World::default();
+    w.script("slow", &[Running, Running, Success]);
+    assert_eq!(t.tick(&mut w, ms(0)), Running);
+    assert_eq!(t.tick(&mut w, ms(3_600_000)), Running, "an hour on, still running");
+    assert_eq!(t.tick(&mut w, ms(7_200_000)), Success);
+}
+
+#[test]
+fn a_control_port_that_cannot_be_read_is_an_error_that_stops_the_tree_not_a_failure_to_retry() {
+    let mut t = tree(
+        r#"<RetryUntilSuccessful num_attempts="5"><Sequence><Step name="a"/><Timeout msec="{nope}"><Step name="b"/></Timeout></Sequence></RetryUntilSuccessful>"#,
+    );
+    let mut w = World::default();
+    assert_eq!(t.tick(&mut w, ms(0)), Failure);
+    assert_eq!(w.take_log(), ["tick a"], "the retry does not run its child again after the error");
+    let fault = t.fault().expect("an error at tick");
+    assert_eq!(fault.node, "Timeout");
+    assert!(fault.reason.contains("`nope` is not set"), "{}", fault.reason);
+    assert!(!t.is_running() && t.snapshot().running.is_empty(), "the tree is halted");
+    assert_eq!(t.tick(&mut w, ms(1)), Failure, "and stays stopped");
+    assert!(w.take_log().is_empty());
+}
