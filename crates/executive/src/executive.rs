@@ -21,7 +21,9 @@ pub enum Phase {
     Succeeded,
     /// The tree failed (see the last failure).
     Failed,
-    /// Halted from outside (the dataflow stopped).
+    /// Held by an operator: the tree is not ticked and the arm stands still (`resume` goes on).
+    Paused,
+    /// Halted from outside (the dataflow stopped, or an operator's `stop`).
     Halted,
 }
 
@@ -33,6 +35,7 @@ impl Phase {
             Phase::Running => "running",
             Phase::Succeeded => "succeeded",
             Phase::Failed => "failed",
+            Phase::Paused => "paused",
             Phase::Halted => "halted",
         }
     }
@@ -58,6 +61,21 @@ pub struct Executive {
     /// Inputs and the command outbox.
     pub cell: Cell,
     phase: Phase,
+    /// When the current pause began (caller's clock).
+    paused_at: Option<Duration>,
+    /// Time spent paused so far: the tree's clock is the caller's less this, so that no timeout,
+    /// sleep or settling wait runs on while the cell is held.
+    paused_for: Duration,
+}
+
+/// Why an operator's request was not carried out.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("cannot {request} a task that is {phase}")]
+pub struct NotNow {
+    /// The request (`pause`, `resume`, `retry`).
+    pub request: &'static str,
+    /// The phase it found.
+    pub phase: &'static str,
 }
 
 impl Executive {
@@ -92,7 +110,7 @@ impl Executive {
         ] {
             board.set(key, v);
         }
-        Ok(Self { tree, cell: Cell::new(config), phase: Phase::Waiting })
+        Ok(Self { tree, cell: Cell::new(config), phase: Phase::Waiting, paused_at: None, paused_for: Duration::ZERO })
     }
 
     /// Whether the task may start: the arm reports a state without a fault, and the gripper a
@@ -102,9 +120,22 @@ impl Executive {
             && self.cell.gripper().is_some_and(|g| g.fault.is_none())
     }
 
+    /// The tree's clock at the caller's `now`: paused time left out.
+    pub fn tree_time(&self, now: Duration) -> Duration {
+        let paused = self.paused_for + self.paused_at.map_or(Duration::ZERO, |at| now.saturating_sub(at));
+        now.saturating_sub(paused)
+    }
+
+    /// Takes in a hang check that arrived at the caller's `now`.
+    pub fn set_hang(&mut self, state: crate::cell::HangState, now: Duration) {
+        let at = self.tree_time(now);
+        self.cell.set_hang(state, at);
+    }
+
     /// One tick at `now`. The task waits until the cell is ready, then runs; a finished task is
-    /// not restarted.
+    /// not restarted, and a paused one is not ticked.
     pub fn tick(&mut self, now: Duration) -> Phase {
+        let now = self.tree_time(now);
         if self.phase == Phase::Waiting {
             if !self.cell_ready() {
                 return self.phase;
@@ -127,15 +158,58 @@ impl Executive {
         self.phase
     }
 
+    /// An operator's pause: the running leaves are halted (a motion under way queues a stop)
+    /// and the arm is stopped where it is; the gripper keeps what it holds. Nothing is ticked
+    /// until [`Executive::resume`].
+    pub fn pause(&mut self, now: Duration) -> Result<(), NotNow> {
+        if self.phase != Phase::Running {
+            return Err(NotNow { request: "pause", phase: self.phase.as_str() });
+        }
+        let tree_now = self.tree_time(now);
+        self.tree.restart_running_leaves(&mut self.cell, tree_now);
+        if !self.cell.stop_queued() {
+            self.cell.stop_arm();
+        }
+        self.paused_at = Some(now);
+        self.phase = Phase::Paused;
+        Ok(())
+    }
+
+    /// Goes on after a pause: the leaves that were running start again at the next tick, each
+    /// from the cell as it is then (a motion is planned anew from the measured joints).
+    pub fn resume(&mut self, now: Duration) -> Result<(), NotNow> {
+        let Some(at) = self.paused_at.take().filter(|_| self.phase == Phase::Paused) else {
+            return Err(NotNow { request: "resume", phase: self.phase.as_str() });
+        };
+        self.paused_for += now.saturating_sub(at);
+        self.phase = Phase::Running;
+        Ok(())
+    }
+
+    /// An operator's retry: what runs fails at the next tick with `reason`, and the tree does
+    /// what it does with a failure there (the enclosing retry starts its next attempt, after
+    /// the tree's own recovery). From a pause it resumes first.
+    pub fn retry(&mut self, now: Duration, reason: &str) -> Result<(), NotNow> {
+        if self.phase == Phase::Paused {
+            self.resume(now)?;
+        }
+        if self.phase != Phase::Running {
+            return Err(NotNow { request: "retry", phase: self.phase.as_str() });
+        }
+        self.tree.interrupt(reason);
+        Ok(())
+    }
+
     /// Halts the tree (running motions are stopped) and the task.
     pub fn halt(&mut self, now: Duration) {
+        let now = self.tree_time(now);
         self.tree.halt(&mut self.cell, now);
         // A halted motion leaf has already queued a stop; whatever else was running (a gripper
         // move, a wait for perception), the arm is stopped all the same.
         if !self.cell.stop_queued() {
             self.cell.stop_arm();
         }
-        if matches!(self.phase, Phase::Waiting | Phase::Running) {
+        if matches!(self.phase, Phase::Waiting | Phase::Running | Phase::Paused) {
             self.phase = Phase::Halted;
         }
     }

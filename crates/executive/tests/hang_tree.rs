@@ -198,7 +198,7 @@ impl ScriptedCell {
             let held = TICK * (self.ticks - since) as u32;
             // The tick time the executive will be ticked at next (`run` ticks after each step).
             let now = TICK * (self.ticks - 1) as u32;
-            exec.cell.set_hang(
+            exec.set_hang(
                 HangState { hanging, cloth_points: if hanging { 5000 } else { 20 }, table_points: 0, held },
                 now,
             );
@@ -622,4 +622,96 @@ fn the_carry_arrives_in_a_configuration_that_can_drive_the_line_over_the_rod() {
     );
     assert_eq!(aware.phase, Phase::Succeeded, "{:?}", aware.failures);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Ticks (from `*now`, one step each) until `until` holds for the executive's status.
+fn run_until(exec: &mut Executive, cell: &mut ScriptedCell, now: &mut Duration, until: impl Fn(&Executive) -> bool) {
+    for _ in 0..20_000 {
+        cell.step(exec);
+        exec.tick(*now);
+        *now += TICK;
+        if until(exec) {
+            return;
+        }
+    }
+    panic!("never came; failures: {:?}", exec.status().last_failure);
+}
+
+fn running(leaf: &'static str) -> impl Fn(&Executive) -> bool {
+    move |e: &Executive| e.status().active.iter().any(|a| a == leaf)
+}
+
+#[test]
+fn a_pause_mid_carry_holds_the_arm_and_the_garment_and_resume_plans_from_where_it_stopped() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    let mut now = Duration::ZERO;
+    run_until(&mut exec, &mut cell, &mut now, running("OverHook"));
+    run_until(&mut exec, &mut cell, &mut now, |_| true); // one tick into the carry line
+    exec.pause(now).unwrap();
+    assert_eq!(exec.status().phase, Phase::Paused);
+    assert!(exec.status().active.is_empty(), "nothing runs while paused");
+    cell.step(&mut exec);
+    assert_eq!(cell.commands.last(), Some(&Command::Stop), "the arm's last command is a stop");
+    let held_at = cell.joints;
+    let sent = cell.commands.len();
+    // Twenty simulated seconds held: longer than every timeout and wait of the tree.
+    for _ in 0..400 {
+        cell.step(&mut exec);
+        assert_eq!(exec.tick(now), Phase::Paused);
+        now += TICK;
+    }
+    assert_eq!(cell.joints, held_at, "the arm stands still");
+    assert_eq!(cell.commands.len(), sent, "nothing is commanded while paused");
+    assert!(cell.garment.as_ref().unwrap().held, "the gripper keeps the garment");
+
+    exec.resume(now).unwrap();
+    cell.step(&mut exec);
+    exec.tick(now);
+    cell.step(&mut exec);
+    let Some(Command::Motion(m)) = cell.commands[sent..].iter().find(|c| matches!(c, Command::Motion(_))) else {
+        panic!("no motion after the resume: {:?}", &cell.commands[sent..]);
+    };
+    assert_eq!(m.kind, MoveKind::Linear, "the carry line, planned again");
+    let first = m.waypoints[0];
+    let off = first.iter().zip(&held_at).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(off < 1e-6, "planned from the measured joints, not the stale line (off by {off} rad)");
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!(r.phase, Phase::Succeeded, "{:?}", r.failures);
+    assert!(cell.garment.as_ref().unwrap().on_hook);
+    assert_all_inside(&exec, &cell);
+}
+
+#[test]
+fn requests_that_do_not_fit_the_phase_are_refused_and_change_nothing() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let err = exec.resume(Duration::ZERO).unwrap_err();
+    assert_eq!(err.to_string(), "cannot resume a task that is waiting");
+    assert!(exec.pause(Duration::ZERO).is_err(), "not started yet");
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    let mut now = Duration::ZERO;
+    run_until(&mut exec, &mut cell, &mut now, running("Insert"));
+    exec.pause(now).unwrap();
+    assert_eq!(exec.pause(now).unwrap_err().to_string(), "cannot pause a task that is paused");
+    exec.halt(now);
+    assert_eq!(exec.status().phase, Phase::Halted, "stop ends a paused task halted");
+    assert!(exec.resume(now).is_err() && exec.retry(now, "again").is_err());
+    assert_eq!(exec.tick(now + TICK), Phase::Halted, "a halted task is never ticked again");
+}
+
+#[test]
+fn an_operator_retry_fails_the_attempt_under_way_and_the_next_one_succeeds() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    let mut now = Duration::ZERO;
+    run_until(&mut exec, &mut cell, &mut now, running("Lift"));
+    exec.retry(now, "retry asked for by the operator").unwrap();
+    let r = run(&mut exec, &mut cell, 20_000);
+    assert_eq!(r.phase, Phase::Succeeded, "{:?}", r.failures);
+    assert_eq!(r.failures[0], "Lift: retry asked for by the operator");
+    assert_eq!(r.attempts_seen, 2, "the retry started attempt 2");
+    assert!(cell.garment.as_ref().unwrap().on_hook);
 }
