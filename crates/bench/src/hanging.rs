@@ -128,6 +128,7 @@ impl HangingEval {
                     settle: self.settle,
                     transcript: None,
                     last_frames: None,
+                    cell: None,
                 };
                 let run =
                     run_cell(&plan).map_err(|e| BenchError::Trial(format!("{garment} {config} seed {seed}: {e:#}")))?;

@@ -19,6 +19,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Talk to a running cell (its executive's control plane): status, pause, resume, stop, retry.
+    Cell(commands::cell::CellArgs),
     /// Check a cell's configuration: dataflows and every file their nodes name.
     Config(commands::config::ConfigArgs),
     /// Estimate a grasp pose from a depth image, a region mask and the camera model.
@@ -57,6 +59,7 @@ fn main() -> ExitCode {
         }
     };
     match cli.command {
+        Command::Cell(args) => commands::cell::run(&args),
         Command::Config(args) => commands::config::run(&args),
         Command::Grasp(args) => commands::grasp::run(&args),
         Command::Node(args) => commands::node::run(&args),

@@ -99,5 +99,23 @@ fn iceoryx2_hop(c: &mut Criterion) {
     far.join().unwrap();
 }
 
-criterion_group!(benches, in_process, iceoryx2_hop);
+/// The control plane's `status` round trip: `garmentflow cell status`'s request to a running
+/// executive's server thread and its answer (the executive's own thread is not involved).
+fn control_status(c: &mut Criterion) {
+    use garmentflow_nodes::control::{CellStatus, ControlClient, ControlServer, Request};
+    let cell = format!("bench-{}", std::process::id());
+    let server = ControlServer::start(&cell).expect("the control plane starts");
+    server.set_status(CellStatus {
+        phase: "running".into(),
+        active: vec!["OverHook".into()],
+        attempt: 1,
+        ..Default::default()
+    });
+    let client = ControlClient::connect(&cell).expect("the client attaches");
+    c.bench_function("control plane status round trip (iceoryx2 request-response, two threads)", |b| {
+        b.iter(|| black_box(client.request(Request::Status, Duration::from_secs(5)).expect("an answer")))
+    });
+}
+
+criterion_group!(benches, in_process, iceoryx2_hop, control_status);
 criterion_main!(benches);

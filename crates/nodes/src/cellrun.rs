@@ -41,6 +41,9 @@ pub struct CellPlan {
     /// `<output>.png` (16-bit): `depth.png` (the table camera), `peg_depth.png` (the peg
     /// camera, what the hang check saw at the end).
     pub last_frames: Option<PathBuf>,
+    /// Serve the executive's control plane under this name (`garmentflow cell … --cell NAME`
+    /// attaches to the run); none by default, so that runs side by side do not collide.
+    pub cell: Option<String>,
 }
 
 /// What a run came to.
@@ -201,6 +204,14 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
     }
     if let Some(profile) = &plan.profile {
         override_profile(&mut flow, profile, &file)?;
+    }
+    if let Some(cell) = &plan.cell {
+        let executive = flow
+            .nodes
+            .iter_mut()
+            .find(|n| n.node_name() == Some("executive"))
+            .ok_or_else(|| eyre::eyre!("{file}: no `node executive` node to serve the control plane"))?;
+        override_env(executive, "GARMENTFLOW_CELL", cell.clone(), &file)?;
     }
     let dir = flow.dir().to_path_buf();
     let mut cell = Lockstep::new(&flow, |n| -> eyre::Result<Option<Box<dyn Stage>>> {

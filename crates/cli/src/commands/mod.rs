@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod cell;
 pub mod config;
 pub mod eval;
 pub mod grasp;

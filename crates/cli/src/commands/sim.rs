@@ -83,6 +83,10 @@ enum SimCommand {
         /// PNGs: depth.png (the table camera), peg_depth.png (what the hang check saw last).
         #[arg(long)]
         last_frames: Option<PathBuf>,
+        /// Serve the executive's control plane under this name while the run goes on
+        /// (`garmentflow cell status --cell NAME` from another terminal).
+        #[arg(long)]
+        cell: Option<String>,
     },
     /// Print the scene's MuJoCo model (MJCF). To look at it in MuJoCo's viewer, from the same
     /// PyPI wheel the cell links (`pip install mujoco==3.17.0`): `mkdir -p out && garmentflow sim
@@ -208,6 +212,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
         settle,
         transcript,
         last_frames,
+        cell,
     } = &args.command
     {
         let plan = CellPlan {
@@ -221,6 +226,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             settle: *settle,
             transcript: transcript.clone(),
             last_frames: last_frames.clone(),
+            cell: cell.clone(),
         };
         let run = run_cell(&plan).map_err(|e| Failure::Run(format!("{e:#}")))?;
         println!("{}", run.summary());

@@ -1,0 +1,75 @@
+//! `garmentflow cell`: talk to a running cell through its control plane (iceoryx2, on this
+//! machine), without touching its dataflow.
+
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Args, Subcommand};
+use garmentflow_nodes::control::{ControlClient, Request, DEFAULT_CELL};
+
+/// Arguments of `garmentflow cell`.
+#[derive(Args)]
+pub struct CellArgs {
+    #[command(subcommand)]
+    action: CellAction,
+    /// The cell's name: its executive's `GARMENTFLOW_CELL`.
+    #[arg(long, env = "GARMENTFLOW_CELL", default_value = DEFAULT_CELL, global = true)]
+    cell: String,
+    /// Print the reply as one JSON object (`ok`, `message`, `status`).
+    #[arg(long, global = true)]
+    json: bool,
+    /// How long to wait for the answer, milliseconds.
+    #[arg(long, default_value_t = 5000, global = true)]
+    timeout_ms: u64,
+}
+
+#[derive(Subcommand, Clone, Copy)]
+enum CellAction {
+    /// Where the task stands: phase, running leaves, attempt, last failure.
+    Status,
+    /// Halt the tree and stop the arm where it is (the gripper keeps what it holds).
+    Pause,
+    /// Go on after a pause; the motion under way is planned anew from the measured joints.
+    Resume,
+    /// End the task: the tree halted, the arm stopped, the gripper left as it is (`dora stop`
+    /// then ends the dataflow).
+    Stop,
+    /// Fail the attempt under way so that the tree starts its next one.
+    Retry,
+}
+
+/// Runs `garmentflow cell`; exit 1 when the cell cannot be reached, 2 when it refused.
+pub fn run(args: &CellArgs) -> ExitCode {
+    let request = match args.action {
+        CellAction::Status => Request::Status,
+        CellAction::Pause => Request::Pause,
+        CellAction::Resume => Request::Resume,
+        CellAction::Stop => Request::Stop,
+        CellAction::Retry => Request::Retry,
+    };
+    let reply = ControlClient::connect(&args.cell)
+        .and_then(|client| client.request(request, Duration::from_millis(args.timeout_ms)));
+    let reply = match reply {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&reply).expect("a reply serialises"));
+    } else {
+        if !reply.message.is_empty() {
+            println!("{}", reply.message);
+        }
+        println!("{}", reply.status.line());
+    }
+    if reply.ok {
+        ExitCode::SUCCESS
+    } else {
+        if !args.json {
+            eprintln!("error: cell `{}` refused `{}`", args.cell, request.as_str());
+        }
+        ExitCode::from(2)
+    }
+}

@@ -1,0 +1,116 @@
+//! The control plane on a running simulated cell: `garmentflow sim run --cell NAME` serves the
+//! executive's requests over iceoryx2, and `garmentflow cell …` from another process pauses the
+//! carry, holds it, and resumes it; the task then ends as it would have, the garment on the peg.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().unwrap()
+}
+
+/// `garmentflow cell <action> --cell <cell> --json`: its exit code and the reply.
+fn cell(action: &str, name: &str) -> (i32, serde_json::Value) {
+    let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["cell", action, "--cell", name, "--json"])
+        .output()
+        .unwrap();
+    let code = out.status.code().unwrap_or(-1);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let reply = serde_json::from_str(stdout.trim()).unwrap_or(serde_json::Value::Null);
+    if reply.is_null() {
+        return (code, serde_json::json!({ "stderr": String::from_utf8_lossy(&out.stderr) }));
+    }
+    (code, reply)
+}
+
+fn phase(reply: &serde_json::Value) -> &str {
+    reply["status"]["phase"].as_str().unwrap_or_default()
+}
+
+#[test]
+fn a_cell_that_is_not_running_is_a_clear_error() {
+    let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["cell", "status", "--cell", &format!("nobody-{}", std::process::id())])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no cell named `nobody-"), "{err}");
+}
+
+#[test]
+fn an_operator_pauses_the_carry_the_arm_holds_still_and_the_resumed_task_hangs_the_garment() {
+    let name = format!("test-pause-{}", std::process::id());
+    let dir = std::env::temp_dir().join(format!("gf-control-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let transcript = dir.join("transcript.jsonl");
+    let flow = repo().join("dataflow.sim.yml");
+    let hsv = repo().join("config/regions/collar.yaml");
+    let mut run = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["sim", "run", "--dataflow", flow.to_str().unwrap(), "--profile", hsv.to_str().unwrap()])
+        .args(["--without", "viz", "--seconds", "90", "--cell", &name])
+        .arg("--transcript")
+        .arg(&transcript)
+        .current_dir(repo())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+
+    // Wait for the carry across the rod: the garment held, high above the table.
+    let start = Instant::now();
+    loop {
+        let (code, reply) = cell("status", &name);
+        let active = reply["status"]["active"].as_array().cloned().unwrap_or_default();
+        if code == 0 && active.iter().any(|a| a == "OverHook") {
+            break;
+        }
+        assert!(!matches!(phase(&reply), "succeeded" | "failed"), "ended before the carry: {reply}");
+        assert!(start.elapsed() < Duration::from_secs(240), "no carry within 240 s: {reply}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let (code, reply) = cell("pause", &name);
+    assert_eq!((code, phase(&reply)), (0, "paused"), "{reply}");
+    let (code, again) = cell("pause", &name);
+    assert_eq!(code, 2, "a paused cell refuses a second pause: {again}");
+    assert!(again["message"].as_str().unwrap().contains("cannot pause a task that is paused"), "{again}");
+    std::thread::sleep(Duration::from_secs(2));
+    let (code, reply) = cell("status", &name);
+    assert_eq!((code, phase(&reply)), (0, "paused"), "{reply}");
+    let (code, reply) = cell("resume", &name);
+    assert_eq!((code, phase(&reply)), (0, "running"), "{reply}");
+
+    let out = run.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("succeeded"), "the resumed task ends as it would have: {stdout}");
+    assert!(stdout.contains("hangs on the peg"), "and the physics agrees: {stdout}");
+
+    // The transcript: while the status said paused, the only arm command was one stop, and the
+    // arm's joints (after it came to rest) did not change.
+    let text = std::fs::read_to_string(&transcript).unwrap();
+    let mut paused = false;
+    let mut commands = Vec::new();
+    let mut joints = Vec::new();
+    let mut was_paused = false;
+    for line in text.lines() {
+        let m: serde_json::Value = serde_json::from_str(line).unwrap();
+        let (node, output) = (m["node"].as_str().unwrap(), m["output"].as_str().unwrap());
+        if node == "executive" && output == "status" {
+            paused = m["metadata"]["phase"].as_str().unwrap().contains("paused");
+            was_paused |= paused;
+        } else if paused && node == "executive" && output == "robot_command" {
+            commands.push(m["metadata"]["command"].as_str().unwrap_or_default().to_string());
+        } else if paused && node == "sim" && output == "robot_state" {
+            joints.push(m["data"]["fnv1a"].as_str().unwrap().to_string());
+        }
+    }
+    assert!(was_paused, "no paused status in the transcript");
+    assert!(commands.len() <= 1, "commands while paused: {commands:?}");
+    assert!(joints.len() > 20, "the cell ran on while paused: {} arm states", joints.len());
+    let still = &joints[3..];
+    assert!(still.iter().all(|j| j == &still[0]), "the arm moved while paused");
+    let _ = std::fs::remove_dir_all(&dir);
+}
