@@ -59,11 +59,22 @@ fn an_operator_pauses_the_carry_the_arm_holds_still_and_the_resumed_task_hangs_t
         .spawn()
         .unwrap();
 
-    // Wait for the carry across the rod: the garment held, high above the table.
+    // Wait for the carry across the rod: the garment held, high above the table; a watcher
+    // follows the published status from the first answer on.
     let start = Instant::now();
+    let mut watcher = None;
     loop {
         let (code, reply) = cell("status", &name);
         let active = reply["status"]["active"].as_array().cloned().unwrap_or_default();
+        if code == 0 && watcher.is_none() {
+            let w = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+                .args(["cell", "watch", "--cell", &name, "--json"])
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            watcher = Some(w);
+        }
         if code == 0 && active.iter().any(|a| a == "OverHook") {
             break;
         }
@@ -87,6 +98,15 @@ fn an_operator_pauses_the_carry_the_arm_holds_still_and_the_resumed_task_hangs_t
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("succeeded"), "the resumed task ends as it would have: {stdout}");
     assert!(stdout.contains("hangs on the peg"), "and the physics agrees: {stdout}");
+    let watched = watcher.unwrap().wait_with_output().unwrap();
+    assert!(watched.status.success(), "the watcher ends with the task: {}", String::from_utf8_lossy(&watched.stderr));
+    let phases: Vec<String> = String::from_utf8_lossy(&watched.stdout)
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["phase"].as_str().unwrap().to_string())
+        .collect();
+    let at = |p: &str| phases.iter().position(|x| x == p).unwrap_or_else(|| panic!("no {p} in {phases:?}"));
+    assert!(at("running") < at("paused") && at("paused") < at("succeeded"), "{phases:?}");
+    assert_eq!(phases.last().map(String::as_str), Some("succeeded"));
 
     // The transcript: while the status said paused, the only arm command was one stop, and the
     // arm's joints (after it came to rest) did not change.

@@ -9,7 +9,7 @@
 //! | `garmentflow/<cell>/control` | request-response, one server | JSON [`Request`] → JSON [`Reply`] |
 //! | `garmentflow/<cell>/control-requested` | event | a client sent a request (wakes the server) |
 //! | `garmentflow/<cell>/control-answered` | event | the server answered (wakes the clients) |
-//! | `garmentflow/<cell>/status` | publish-subscribe | JSON [`CellStatus`], on every change |
+//! | `garmentflow/<cell>/status` | publish-subscribe | JSON [`CellStatus`], on every change and every second |
 //!
 //! The server runs on its own thread (iceoryx2 ports stay on the thread that made them), so a
 //! `status` is answered at once from the latest snapshot; a command is handed to the executive,
@@ -37,6 +37,10 @@ const EXECUTIVE_ANSWER: Duration = Duration::from_secs(2);
 
 /// How often the server thread looks at its stop flag and the status when no request wakes it.
 const IDLE_WAKE: Duration = Duration::from_millis(50);
+
+/// The status is published again this often when it has not changed: a watcher that joins late
+/// gets it within this time, and one that hears nothing for a few periods knows the cell is gone.
+pub const STATUS_HEARTBEAT: Duration = Duration::from_secs(1);
 
 /// What an operator asks of a running cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -280,6 +284,18 @@ fn control_service(node: &Node<ipc::Service>, cell: &str, create: bool) -> Resul
     }
 }
 
+type StatusService = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>;
+
+/// The status service of `cell`, with the same settings at both ends.
+fn status_service(node: &Node<ipc::Service>, cell: &str) -> Result<StatusService, ControlError> {
+    node.service_builder(&service_name(cell, "status")?)
+        .publish_subscribe::<[u8]>()
+        .max_publishers(1)
+        .subscriber_max_buffer_size(4)
+        .open_or_create()
+        .map_err(|e| ipc(cell, "status service")(&e))
+}
+
 /// The server's iceoryx2 ports, made and used on the server thread.
 struct ServerPorts {
     cell: String,
@@ -307,11 +323,7 @@ impl ServerPorts {
         let requested =
             event("control-requested")?.listener_builder().create().map_err(|e| ipc(cell, "listener")(&e))?;
         let answered = event("control-answered")?.notifier_builder().create().map_err(|e| ipc(cell, "notifier")(&e))?;
-        let status = node
-            .service_builder(&service_name(cell, "status")?)
-            .publish_subscribe::<[u8]>()
-            .open_or_create()
-            .map_err(|e| ipc(cell, "status service")(&e))?
+        let status = status_service(&node, cell)?
             .publisher_builder()
             .initial_max_slice_len(MAX_MESSAGE)
             .create()
@@ -320,7 +332,7 @@ impl ServerPorts {
     }
 
     fn serve(self, latest: &Mutex<CellStatus>, to_executive: &mpsc::SyncSender<PendingRequest>, stop: &AtomicBool) {
-        let mut published: Option<CellStatus> = None;
+        let mut published: Option<(CellStatus, Instant)> = None;
         while !stop.load(Ordering::Relaxed) {
             if let Err(e) = self.requested.timed_wait(|_| {}, IDLE_WAKE) {
                 eprintln!("control {}: waiting for requests: {e:?}", self.cell);
@@ -348,12 +360,16 @@ impl ServerPorts {
                 let _ = self.answered.notify();
             }
             let now = latest.lock().map(|s| s.clone()).unwrap_or_default();
-            if published.as_ref() != Some(&now) {
+            let due = match &published {
+                Some((last, at)) => last != &now || at.elapsed() >= STATUS_HEARTBEAT,
+                None => true,
+            };
+            if due {
                 let bytes = serde_json::to_vec(&now).expect("a status serialises");
                 if let Ok(sample) = self.status.loan_slice_uninit(bytes.len()) {
                     let _ = sample.write_from_slice(&bytes).send();
                 }
-                published = Some(now);
+                published = Some((now, Instant::now()));
             }
         }
     }
@@ -461,6 +477,42 @@ impl ControlClient {
     }
 }
 
+/// A watcher of a running cell's published status.
+pub struct StatusWatch {
+    cell: String,
+    _node: Node<ipc::Service>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
+}
+
+impl StatusWatch {
+    /// Subscribes to the status of the running cell `cell`; [`ControlError::NoCell`] when none runs.
+    pub fn open(cell: &str) -> Result<Self, ControlError> {
+        check_cell_name(cell)?;
+        let node = NodeBuilder::new().create::<ipc::Service>().map_err(|e| ipc(cell, "node")(&e))?;
+        control_service(&node, cell, false)?; // the cell runs: its control service is there
+        let subscriber =
+            status_service(&node, cell)?.subscriber_builder().create().map_err(|e| ipc(cell, "subscriber")(&e))?;
+        Ok(Self { cell: cell.into(), _node: node, subscriber })
+    }
+
+    /// The next status published, waiting up to `timeout` ([`ControlError::NoAnswer`] after
+    /// it: a running cell publishes at least every [`STATUS_HEARTBEAT`]).
+    pub fn next(&self, timeout: Duration) -> Result<CellStatus, ControlError> {
+        let start = Instant::now();
+        loop {
+            if let Some(sample) = self.subscriber.receive().map_err(|e| ipc(&self.cell, "receive")(&e))? {
+                return serde_json::from_slice(sample.payload())
+                    .map_err(|e| ControlError::Malformed { cell: self.cell.clone(), reason: e.to_string() });
+            }
+            if start.elapsed() >= timeout {
+                return Err(ControlError::NoAnswer { cell: self.cell.clone(), ms: timeout.as_millis() });
+            }
+            // Status comes at most 20 times a second: a short sleep costs nothing here.
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -509,12 +561,13 @@ mod tests {
         assert_eq!(reply.status.active, ["Lift"]);
 
         // A command waits for the executive: here a thread that plays it.
+        let name = cell.clone();
         let executive = std::thread::spawn(move || {
             let start = Instant::now();
             loop {
                 if let Some(p) = server.take_requests().into_iter().next() {
                     assert_eq!(p.request, Request::Pause);
-                    let status = CellStatus { cell: cell.clone(), phase: "paused".into(), ..Default::default() };
+                    let status = CellStatus { cell: name, phase: "paused".into(), ..Default::default() };
                     p.answer(Reply { ok: true, message: "paused".into(), status });
                     return server;
                 }
@@ -530,5 +583,22 @@ mod tests {
         let reply = client.request(Request::Stop, Duration::from_secs(5)).unwrap();
         assert!(!reply.ok && reply.message.contains("did not take the request"), "{reply:?}");
         assert!(server.take_requests().is_empty(), "a request given up on is never carried out");
+
+        // The published status: a watcher that joins late hears it within the heartbeat.
+        let watch = StatusWatch::open(&cell).unwrap();
+        server.set_status(CellStatus { phase: "succeeded".into(), ..Default::default() });
+        let start = Instant::now();
+        let heard = loop {
+            let s = watch.next(STATUS_HEARTBEAT * 3).unwrap();
+            if s.phase == "succeeded" || start.elapsed() > STATUS_HEARTBEAT * 3 {
+                break s;
+            }
+        };
+        assert_eq!((heard.cell.as_str(), heard.phase.as_str()), (server.cell(), "succeeded"));
+        drop(server);
+        assert!(
+            matches!(watch.next(STATUS_HEARTBEAT * 2), Err(ControlError::NoAnswer { .. })),
+            "a stopped cell is silent"
+        );
     }
 }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Args, Subcommand};
-use garmentflow_nodes::control::{ControlClient, Request, DEFAULT_CELL};
+use garmentflow_nodes::control::{ControlClient, Request, StatusWatch, DEFAULT_CELL, STATUS_HEARTBEAT};
 
 /// Arguments of `garmentflow cell`.
 #[derive(Args)]
@@ -36,11 +36,18 @@ enum CellAction {
     Stop,
     /// Fail the attempt under way so that the tree starts its next one.
     Retry,
+    /// Print the status each time it changes (one JSON line each with `--json`) until the task
+    /// ends, or the cell goes silent.
+    Watch,
 }
 
 /// Runs `garmentflow cell`; exit 1 when the cell cannot be reached, 2 when it refused.
 pub fn run(args: &CellArgs) -> ExitCode {
+    if let CellAction::Watch = args.action {
+        return watch(args);
+    }
     let request = match args.action {
+        CellAction::Watch => unreachable!("above"),
         CellAction::Status => Request::Status,
         CellAction::Pause => Request::Pause,
         CellAction::Resume => Request::Resume,
@@ -71,5 +78,39 @@ pub fn run(args: &CellArgs) -> ExitCode {
             eprintln!("error: cell `{}` refused `{}`", args.cell, request.as_str());
         }
         ExitCode::from(2)
+    }
+}
+
+/// `garmentflow cell watch`: exit 0 when the task ends, 1 when the cell cannot be reached or
+/// falls silent.
+fn watch(args: &CellArgs) -> ExitCode {
+    let watch = match StatusWatch::open(&args.cell) {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    let silence = Duration::from_millis(args.timeout_ms).max(STATUS_HEARTBEAT * 3);
+    let mut last = None;
+    loop {
+        let status = match watch.next(silence) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("error: {e}: the cell stopped publishing its status");
+                return ExitCode::from(1);
+            }
+        };
+        if last.as_ref() != Some(&status) {
+            if args.json {
+                println!("{}", serde_json::to_string(&status).expect("a status serialises"));
+            } else {
+                println!("{}", status.line());
+            }
+        }
+        if matches!(status.phase.as_str(), "succeeded" | "failed" | "halted") {
+            return ExitCode::SUCCESS;
+        }
+        last = Some(status);
     }
 }
