@@ -108,27 +108,41 @@ fn an_operator_pauses_the_carry_the_arm_holds_still_and_the_resumed_task_hangs_t
     assert!(at("running") < at("paused") && at("paused") < at("succeeded"), "{phases:?}");
     assert_eq!(phases.last().map(String::as_str), Some("succeeded"));
 
-    // The transcript: while the status said paused, the only arm command was one stop, and the
-    // arm's joints (after it came to rest) did not change.
+    // The transcript: the tick that paused sent one arm command, a stop (a tick's commands go
+    // out before its status); the ticks after it that still said paused sent none, and the
+    // arm's joints (once it came to rest) did not change.
     let text = std::fs::read_to_string(&transcript).unwrap();
-    let mut paused = false;
-    let mut commands = Vec::new();
+    let mut phase = String::new();
+    let mut tick_commands: Vec<String> = Vec::new();
+    let mut pause_tick = None;
+    let mut while_paused = Vec::new();
     let mut joints = Vec::new();
-    let mut was_paused = false;
     for line in text.lines() {
         let m: serde_json::Value = serde_json::from_str(line).unwrap();
         let (node, output) = (m["node"].as_str().unwrap(), m["output"].as_str().unwrap());
-        if node == "executive" && output == "status" {
-            paused = m["metadata"]["phase"].as_str().unwrap().contains("paused");
-            was_paused |= paused;
-        } else if paused && node == "executive" && output == "robot_command" {
-            commands.push(m["metadata"]["command"].as_str().unwrap_or_default().to_string());
-        } else if paused && node == "sim" && output == "robot_state" {
-            joints.push(m["data"]["fnv1a"].as_str().unwrap().to_string());
+        let text_of = |key: &str| m["metadata"][key].as_str().unwrap_or_default().to_string();
+        match (node, output) {
+            ("executive", "robot_command") => tick_commands.push(text_of("kind")),
+            ("executive", "status") => {
+                // A tick's commands belong to the status it sends after them.
+                let now = if text_of("phase").contains("\"paused\"") { "paused" } else { "other" };
+                let commands = std::mem::take(&mut tick_commands);
+                if now == "paused" && phase != "paused" && pause_tick.is_none() {
+                    pause_tick = Some(commands);
+                } else if now == "paused" {
+                    while_paused.extend(commands);
+                }
+                phase = now.to_string();
+            }
+            ("sim", "robot_state") if phase == "paused" => {
+                joints.push(m["data"]["fnv1a"].as_str().unwrap().to_string())
+            }
+            _ => {}
         }
     }
-    assert!(was_paused, "no paused status in the transcript");
-    assert!(commands.len() <= 1, "commands while paused: {commands:?}");
+    let pause_tick = pause_tick.expect("no paused status in the transcript");
+    assert_eq!(pause_tick, ["String(\"stop\")"], "the pausing tick's arm commands");
+    assert!(while_paused.is_empty(), "arm commands while paused: {while_paused:?}");
     assert!(joints.len() > 20, "the cell ran on while paused: {} arm states", joints.len());
     let still = &joints[3..];
     assert!(still.iter().all(|j| j == &still[0]), "the arm moved while paused");

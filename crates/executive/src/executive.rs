@@ -66,16 +66,19 @@ pub struct Executive {
     /// Time spent paused so far: the tree's clock is the caller's less this, so that no timeout,
     /// sleep or settling wait runs on while the cell is held.
     paused_for: Duration,
+    /// An operator's retry waits for the next tick (a pause now would lose it).
+    retry_pending: bool,
 }
 
-/// Why an operator's request was not carried out.
+/// Why an operator's request was not carried out (nothing was changed).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("cannot {request} a task that is {phase}")]
-pub struct NotNow {
-    /// The request (`pause`, `resume`, `retry`).
-    pub request: &'static str,
-    /// The phase it found.
-    pub phase: &'static str,
+#[error("{0}")]
+pub struct NotNow(pub String);
+
+impl NotNow {
+    fn phase(request: &str, phase: Phase) -> Self {
+        NotNow(format!("cannot {request} a task that is {}", phase.as_str()))
+    }
 }
 
 impl Executive {
@@ -110,7 +113,14 @@ impl Executive {
         ] {
             board.set(key, v);
         }
-        Ok(Self { tree, cell: Cell::new(config), phase: Phase::Waiting, paused_at: None, paused_for: Duration::ZERO })
+        Ok(Self {
+            tree,
+            cell: Cell::new(config),
+            phase: Phase::Waiting,
+            paused_at: None,
+            paused_for: Duration::ZERO,
+            retry_pending: false,
+        })
     }
 
     /// Whether the task may start: the arm reports a state without a fault, and the gripper a
@@ -135,6 +145,10 @@ impl Executive {
     /// One tick at `now`. The task waits until the cell is ready, then runs; a finished task is
     /// not restarted, and a paused one is not ticked.
     pub fn tick(&mut self, now: Duration) -> Phase {
+        if self.phase == Phase::Paused {
+            return self.phase;
+        }
+        self.retry_pending = false;
         let now = self.tree_time(now);
         if self.phase == Phase::Waiting {
             if !self.cell_ready() {
@@ -159,11 +173,14 @@ impl Executive {
     }
 
     /// An operator's pause: the running leaves are halted (a motion under way queues a stop)
-    /// and the arm is stopped where it is; the gripper keeps what it holds. Nothing is ticked
+    /// and the arm is stopped where it is; a gripper move under way goes on. Nothing is ticked
     /// until [`Executive::resume`].
     pub fn pause(&mut self, now: Duration) -> Result<(), NotNow> {
         if self.phase != Phase::Running {
-            return Err(NotNow { request: "pause", phase: self.phase.as_str() });
+            return Err(NotNow::phase("pause", self.phase));
+        }
+        if self.retry_pending {
+            return Err(NotNow("cannot pause before the retry asked for has started".into()));
         }
         let tree_now = self.tree_time(now);
         self.tree.restart_running_leaves(&mut self.cell, tree_now);
@@ -176,33 +193,46 @@ impl Executive {
     }
 
     /// Goes on after a pause: the leaves that were running start again at the next tick, each
-    /// from the cell as it is then (a motion is planned anew from the measured joints).
+    /// from the cell as it is then (a motion is planned anew from the measured joints). The last
+    /// hang check is aged by the pause, so that only a reading taken since counts as fresh.
     pub fn resume(&mut self, now: Duration) -> Result<(), NotNow> {
-        let Some(at) = self.paused_at.take().filter(|_| self.phase == Phase::Paused) else {
-            return Err(NotNow { request: "resume", phase: self.phase.as_str() });
+        let (Phase::Paused, Some(at)) = (self.phase, self.paused_at) else {
+            return Err(NotNow::phase("resume", self.phase));
         };
-        self.paused_for += now.saturating_sub(at);
+        let paused = now.saturating_sub(at);
+        if let Some((state, seen)) = self.cell.hang() {
+            self.cell.set_hang(state, seen.saturating_sub(paused));
+        }
+        self.paused_at = None;
+        self.paused_for += paused;
         self.phase = Phase::Running;
         Ok(())
     }
 
     /// An operator's retry: what runs fails at the next tick with `reason`, and the tree does
     /// what it does with a failure there (the enclosing retry starts its next attempt, after
-    /// the tree's own recovery). From a pause it resumes first.
-    pub fn retry(&mut self, now: Duration, reason: &str) -> Result<(), NotNow> {
-        if self.phase == Phase::Paused {
-            self.resume(now)?;
-        }
+    /// the tree's own recovery). Refused while paused (resume first: the paused leaves have
+    /// been halted, there is nothing running to fail) and outside every retry (the failure
+    /// would end the task).
+    pub fn retry(&mut self, reason: &str) -> Result<(), NotNow> {
         if self.phase != Phase::Running {
-            return Err(NotNow { request: "retry", phase: self.phase.as_str() });
+            return Err(NotNow::phase("retry", self.phase));
+        }
+        if self.tree.snapshot().attempts.is_empty() {
+            return Err(NotNow("no attempt is under way to retry (the task is starting)".into()));
         }
         self.tree.interrupt(reason);
+        self.retry_pending = true;
         Ok(())
     }
 
     /// Halts the tree (running motions are stopped) and the task.
     pub fn halt(&mut self, now: Duration) {
-        let now = self.tree_time(now);
+        let tree_now = self.tree_time(now);
+        if let Some(at) = self.paused_at.take() {
+            self.paused_for += now.saturating_sub(at);
+        }
+        let now = tree_now;
         self.tree.halt(&mut self.cell, now);
         // A halted motion leaf has already queued a stop; whatever else was running (a gripper
         // move, a wait for perception), the arm is stopped all the same.

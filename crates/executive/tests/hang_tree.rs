@@ -229,9 +229,13 @@ struct Run {
 
 /// Ticks until the task ends (or `limit` ticks), collecting every distinct failure reason.
 fn run(exec: &mut Executive, cell: &mut ScriptedCell, limit: u64) -> Run {
+    run_from(exec, cell, Duration::ZERO, limit)
+}
+
+/// [`run`] on from the caller's clock at `now`.
+fn run_from(exec: &mut Executive, cell: &mut ScriptedCell, mut now: Duration, limit: u64) -> Run {
     let mut failures: Vec<String> = Vec::new();
     let mut attempts_seen = 0;
-    let mut now = Duration::ZERO;
     for t in 0..limit {
         cell.step(exec);
         let phase = exec.tick(now);
@@ -677,7 +681,7 @@ fn a_pause_mid_carry_holds_the_arm_and_the_garment_and_resume_plans_from_where_i
     let first = m.waypoints[0];
     let off = first.iter().zip(&held_at).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(off < 1e-6, "planned from the measured joints, not the stale line (off by {off} rad)");
-    let r = run(&mut exec, &mut cell, 20_000);
+    let r = run_from(&mut exec, &mut cell, now, 20_000);
     assert_eq!(r.phase, Phase::Succeeded, "{:?}", r.failures);
     assert!(cell.garment.as_ref().unwrap().on_hook);
     assert_all_inside(&exec, &cell);
@@ -692,13 +696,38 @@ fn requests_that_do_not_fit_the_phase_are_refused_and_change_nothing() {
     assert!(exec.pause(Duration::ZERO).is_err(), "not started yet");
     let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
     let mut now = Duration::ZERO;
+    run_until(&mut exec, &mut cell, &mut now, running("OpenToStart"));
+    let e = exec.retry("again").unwrap_err();
+    assert!(e.to_string().contains("no attempt is under way"), "outside every retry a retry would end the task: {e}");
     run_until(&mut exec, &mut cell, &mut now, running("Insert"));
     exec.pause(now).unwrap();
-    assert_eq!(exec.pause(now).unwrap_err().to_string(), "cannot pause a task that is paused");
-    exec.halt(now);
+    let later = now + Duration::from_secs(3);
+    let (frozen, status) = (exec.tree_time(later), exec.status());
+    assert_eq!(exec.pause(later).unwrap_err().to_string(), "cannot pause a task that is paused");
+    assert_eq!(exec.retry("again").unwrap_err().to_string(), "cannot retry a task that is paused");
+    assert_eq!((exec.tree_time(later), exec.status()), (frozen, status), "the refusals changed nothing");
+    assert_eq!(frozen, exec.tree_time(now), "the tree's clock stands still while paused");
+    exec.halt(later);
     assert_eq!(exec.status().phase, Phase::Halted, "stop ends a paused task halted");
-    assert!(exec.resume(now).is_err() && exec.retry(now, "again").is_err());
-    assert_eq!(exec.tick(now + TICK), Phase::Halted, "a halted task is never ticked again");
+    assert!(exec.resume(later).is_err() && exec.retry("again").is_err());
+    assert_eq!(exec.tree_time(later + TICK), frozen + TICK, "after the stop the clock runs again");
+    assert_eq!(exec.tick(later + TICK), Phase::Halted, "a halted task is never ticked again");
+}
+
+#[test]
+fn a_retry_is_not_lost_to_a_pause_before_it_starts() {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    let mut now = Duration::ZERO;
+    run_until(&mut exec, &mut cell, &mut now, running("Lift"));
+    exec.retry("retry asked for by the operator").unwrap();
+    assert!(exec.pause(now).is_err(), "the pause would halt the leaf the retry is to fail");
+    cell.step(&mut exec);
+    exec.tick(now);
+    let failure = exec.status().last_failure.unwrap();
+    assert_eq!((failure.node.as_str(), failure.reason.as_str()), ("Lift", "retry asked for by the operator"));
+    exec.pause(now).unwrap();
 }
 
 #[test]
@@ -708,8 +737,8 @@ fn an_operator_retry_fails_the_attempt_under_way_and_the_next_one_succeeds() {
     let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
     let mut now = Duration::ZERO;
     run_until(&mut exec, &mut cell, &mut now, running("Lift"));
-    exec.retry(now, "retry asked for by the operator").unwrap();
-    let r = run(&mut exec, &mut cell, 20_000);
+    exec.retry("retry asked for by the operator").unwrap();
+    let r = run_from(&mut exec, &mut cell, now, 20_000);
     assert_eq!(r.phase, Phase::Succeeded, "{:?}", r.failures);
     assert_eq!(r.failures[0], "Lift: retry asked for by the operator");
     assert_eq!(r.attempts_seen, 2, "the retry started attempt 2");

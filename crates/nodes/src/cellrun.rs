@@ -49,7 +49,9 @@ pub struct CellPlan {
 /// What a run came to.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct CellRun {
-    /// The tree's last phase (`succeeded`, `failed`, or `halted`: the time ran out first).
+    /// The tree's last phase (`succeeded`, `failed`, or `halted`: the time ran out first, or an
+    /// operator stopped the task with `garmentflow cell stop`, after which the run goes on to
+    /// `seconds`).
     pub phase: String,
     /// The most attempts the tree made at grasping.
     pub attempt: i64,

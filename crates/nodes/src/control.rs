@@ -48,7 +48,8 @@ pub const STATUS_HEARTBEAT: Duration = Duration::from_secs(1);
 pub enum Request {
     /// Where the task stands.
     Status,
-    /// Halt the tree and stop the arm where it is; the gripper keeps what it holds.
+    /// Halt the tree and stop the arm where it is; a gripper move under way goes on (a closed
+    /// gripper keeps what it holds).
     Pause,
     /// Go on after a pause, every motion planned anew from the measured joints.
     Resume,
@@ -117,8 +118,10 @@ pub enum ControlError {
     /// Another executive already serves that name.
     #[error("a cell named `{0}` is already running on this machine: give this one another name (GARMENTFLOW_CELL)")]
     Taken(String),
-    /// The cell did not answer in time.
-    #[error("cell `{cell}` did not answer within {ms} ms")]
+    /// The cell did not answer in time: whether it acted is not known.
+    #[error(
+        "cell `{cell}` did not answer within {ms} ms: whether it acted is not known (ask `garmentflow cell status`)"
+    )]
     NoAnswer {
         /// The cell.
         cell: String,

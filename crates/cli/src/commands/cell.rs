@@ -18,7 +18,8 @@ pub struct CellArgs {
     /// Print the reply as one JSON object (`ok`, `message`, `status`).
     #[arg(long, global = true)]
     json: bool,
-    /// How long to wait for the answer, milliseconds.
+    /// How long to wait for the answer, milliseconds (the cell gives up on a command its
+    /// executive has not taken within 2 s: wait longer than that to learn the outcome).
     #[arg(long, default_value_t = 5000, global = true)]
     timeout_ms: u64,
 }
@@ -27,7 +28,7 @@ pub struct CellArgs {
 enum CellAction {
     /// Where the task stands: phase, running leaves, attempt, last failure.
     Status,
-    /// Halt the tree and stop the arm where it is (the gripper keeps what it holds).
+    /// Halt the tree and stop the arm where it is (a gripper move under way goes on).
     Pause,
     /// Go on after a pause; the motion under way is planned anew from the measured joints.
     Resume,

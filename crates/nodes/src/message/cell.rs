@@ -139,7 +139,7 @@ pub fn read_gripper_state(m: &MetadataParameters, data: &DoraArray) -> eyre::Res
 /// The executive's `status`, as a receiver reads it.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct StatusMessage {
-    /// `waiting`, `running`, `succeeded`, `failed` or `halted`.
+    /// `waiting`, `running`, `paused`, `succeeded`, `failed` or `halted`.
     pub phase: String,
     /// The running leaves.
     pub active: Vec<String>,

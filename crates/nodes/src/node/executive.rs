@@ -110,7 +110,7 @@ impl ExecutiveStage {
                 Request::Pause => executive.pause(now).map(|_| "paused: the tree is held and the arm stopped".into()),
                 Request::Resume => executive.resume(now).map(|_| "resumed".into()),
                 Request::Retry => {
-                    executive.retry(now, "retry asked for by the operator").map(|_| "retrying: the attempt under way fails".into())
+                    executive.retry("retry asked for by the operator").map(|_| "retrying: the attempt under way fails".into())
                 }
                 Request::Stop => {
                     let before = executive.status().phase;
