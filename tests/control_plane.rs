@@ -48,7 +48,7 @@ fn an_operator_pauses_the_carry_the_arm_holds_still_and_the_resumed_task_hangs_t
     let transcript = dir.join("transcript.jsonl");
     let flow = repo().join("dataflow.sim.yml");
     let hsv = repo().join("config/regions/collar.yaml");
-    let mut run = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+    let run = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
         .args(["sim", "run", "--dataflow", flow.to_str().unwrap(), "--profile", hsv.to_str().unwrap()])
         .args(["--without", "viz", "--seconds", "90", "--cell", &name])
         .arg("--transcript")

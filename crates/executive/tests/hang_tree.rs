@@ -645,6 +645,17 @@ fn running(leaf: &'static str) -> impl Fn(&Executive) -> bool {
     move |e: &Executive| e.status().active.iter().any(|a| a == leaf)
 }
 
+/// A fresh task on the scripted cell (a garment that holds at once), ticked until `leaf` runs;
+/// returns the caller's clock then.
+fn started_until(leaf: &'static str) -> (Executive, ScriptedCell, Duration) {
+    let config = config();
+    let mut exec = Executive::new(config.clone()).unwrap();
+    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
+    let mut now = Duration::ZERO;
+    run_until(&mut exec, &mut cell, &mut now, running(leaf));
+    (exec, cell, now)
+}
+
 #[test]
 fn a_pause_mid_carry_holds_the_arm_and_the_garment_and_resume_plans_from_where_it_stopped() {
     let config = config();
@@ -716,11 +727,7 @@ fn requests_that_do_not_fit_the_phase_are_refused_and_change_nothing() {
 
 #[test]
 fn a_retry_is_not_lost_to_a_pause_before_it_starts() {
-    let config = config();
-    let mut exec = Executive::new(config.clone()).unwrap();
-    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
-    let mut now = Duration::ZERO;
-    run_until(&mut exec, &mut cell, &mut now, running("Lift"));
+    let (mut exec, mut cell, now) = started_until("Lift");
     exec.retry("retry asked for by the operator").unwrap();
     assert!(exec.pause(now).is_err(), "the pause would halt the leaf the retry is to fail");
     cell.step(&mut exec);
@@ -732,11 +739,7 @@ fn a_retry_is_not_lost_to_a_pause_before_it_starts() {
 
 #[test]
 fn an_operator_retry_fails_the_attempt_under_way_and_the_next_one_succeeds() {
-    let config = config();
-    let mut exec = Executive::new(config.clone()).unwrap();
-    let mut cell = ScriptedCell::new(&config, garment_at(0.5, 0.05, 0.01), 0);
-    let mut now = Duration::ZERO;
-    run_until(&mut exec, &mut cell, &mut now, running("Lift"));
+    let (mut exec, mut cell, now) = started_until("Lift");
     exec.retry("retry asked for by the operator").unwrap();
     let r = run_from(&mut exec, &mut cell, now, 20_000);
     assert_eq!(r.phase, Phase::Succeeded, "{:?}", r.failures);
