@@ -142,7 +142,8 @@ impl<W> Tree<W> {
         self.fault.as_ref()
     }
 
-    /// Halts every running node (the tree can be ticked again afterwards, from the start).
+    /// Halts every running node (the tree can be ticked again afterwards, from the start; after
+    /// an error at tick, [`Tree::fault`], every tick fails at once).
     pub fn halt(&mut self, world: &mut W, now: Duration) {
         self.halt_node(self.root, world, now);
     }
