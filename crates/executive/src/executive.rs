@@ -55,6 +55,18 @@ pub struct ExecutiveStatus {
     pub last_failure: Option<Failure>,
 }
 
+/// One status as the executive logs it and `garmentflow cell` prints it:
+/// `phase [active, ...] attempt n; last failure: Node: reason` (`last_failure` as `Node: reason`).
+pub fn status_line(
+    phase: &str,
+    active: &[String],
+    attempt: impl std::fmt::Display,
+    last_failure: Option<&str>,
+) -> String {
+    let failure = last_failure.map(|f| format!("; last failure: {f}")).unwrap_or_default();
+    format!("{phase} [{}] attempt {attempt}{failure}", active.join(", "))
+}
+
 /// The tree and the world it acts on.
 pub struct Executive {
     tree: Tree<Cell>,

@@ -12,5 +12,5 @@ pub use cell::{
     Cell, Command, GripperCommand, GripperState, HangState, MotionCommand, MoveKind, Perception, RobotState, Target,
 };
 pub use config::ExecutiveConfig;
-pub use executive::{Executive, ExecutiveStatus, NotNow, Phase};
+pub use executive::{status_line, Executive, ExecutiveStatus, NotNow, Phase};
 pub use leaves::registry;

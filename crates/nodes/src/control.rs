@@ -90,8 +90,9 @@ pub struct CellStatus {
 impl CellStatus {
     /// One line, as `garmentflow cell status` prints it.
     pub fn line(&self) -> String {
-        let failure = self.last_failure.as_deref().map(|f| format!("; last failure: {f}")).unwrap_or_default();
-        format!("{}: {} [{}] attempt {}{failure}", self.cell, self.phase, self.active.join(", "), self.attempt)
+        let line =
+            garmentflow_executive::status_line(&self.phase, &self.active, self.attempt, self.last_failure.as_deref());
+        format!("{}: {line}", self.cell)
     }
 }
 
@@ -299,6 +300,15 @@ fn status_service(node: &Node<ipc::Service>, cell: &str) -> Result<StatusService
         .map_err(|e| ipc(cell, "status service")(&e))
 }
 
+/// The event service `name` of `cell` (the wake-ups either way).
+fn event_service(
+    node: &Node<ipc::Service>,
+    cell: &str,
+    name: &str,
+) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, ControlError> {
+    node.service_builder(&service_name(cell, name)?).event().open_or_create().map_err(|e| ipc(cell, name)(&e))
+}
+
 /// The server's iceoryx2 ports, made and used on the server thread.
 struct ServerPorts {
     cell: String,
@@ -313,16 +323,13 @@ impl ServerPorts {
     fn open(cell: &str) -> Result<Self, ControlError> {
         let node = NodeBuilder::new().create::<ipc::Service>().map_err(|e| ipc(cell, "node")(&e))?;
         let control = control_service(&node, cell, true)?;
-        let server = control.server_builder().initial_max_slice_len(MAX_MESSAGE).create().map_err(|e| {
-            if format!("{e:?}").contains("ExceedsMaxSupportedServers") {
+        let server = control.server_builder().initial_max_slice_len(MAX_MESSAGE).create().map_err(|e| match e {
+            iceoryx2::service::port_factory::server::ServerCreateError::ExceedsMaxSupportedServers => {
                 ControlError::Taken(cell.into())
-            } else {
-                ipc(cell, "server")(&e)
             }
+            e => ipc(cell, "server")(&e),
         })?;
-        let event = |name: &str| {
-            node.service_builder(&service_name(cell, name)?).event().open_or_create().map_err(|e| ipc(cell, name)(&e))
-        };
+        let event = |name: &str| event_service(&node, cell, name);
         let requested =
             event("control-requested")?.listener_builder().create().map_err(|e| ipc(cell, "listener")(&e))?;
         let answered = event("control-answered")?.notifier_builder().create().map_err(|e| ipc(cell, "notifier")(&e))?;
@@ -442,9 +449,7 @@ impl ControlClient {
             .initial_max_slice_len(MAX_MESSAGE)
             .create()
             .map_err(|e| ipc(cell, "client")(&e))?;
-        let event = |name: &str| {
-            node.service_builder(&service_name(cell, name)?).event().open_or_create().map_err(|e| ipc(cell, name)(&e))
-        };
+        let event = |name: &str| event_service(&node, cell, name);
         let requested =
             event("control-requested")?.notifier_builder().create().map_err(|e| ipc(cell, "notifier")(&e))?;
         let answered = event("control-answered")?.listener_builder().create().map_err(|e| ipc(cell, "listener")(&e))?;

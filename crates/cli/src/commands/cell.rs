@@ -44,11 +44,8 @@ enum CellAction {
 
 /// Runs `garmentflow cell`; exit 1 when the cell cannot be reached, 2 when it refused.
 pub fn run(args: &CellArgs) -> ExitCode {
-    if let CellAction::Watch = args.action {
-        return watch(args);
-    }
     let request = match args.action {
-        CellAction::Watch => unreachable!("above"),
+        CellAction::Watch => return watch(args),
         CellAction::Status => Request::Status,
         CellAction::Pause => Request::Pause,
         CellAction::Resume => Request::Resume,

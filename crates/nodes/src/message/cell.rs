@@ -154,12 +154,8 @@ pub struct StatusMessage {
 impl StatusMessage {
     /// One line, as the executive logs it: `phase [active, ...] attempt n; last failure: ...`.
     pub fn line(&self) -> String {
-        let failure = if self.last_failure.is_empty() {
-            String::new()
-        } else {
-            format!("; last failure: {}: {}", self.failed_node, self.last_failure)
-        };
-        format!("{} [{}] attempt {}{failure}", self.phase, self.active.join(", "), self.attempt)
+        let failure = (!self.last_failure.is_empty()).then(|| format!("{}: {}", self.failed_node, self.last_failure));
+        garmentflow_executive::status_line(&self.phase, &self.active, self.attempt, failure.as_deref())
     }
 }
 

@@ -142,7 +142,8 @@ impl ExecutiveStage {
             let (output, m, p) = command_message(&c);
             out.send(output, m, p);
         }
-        let (m, p) = status_message(&self.executive.status());
+        let status = self.executive.status();
+        let (m, p) = status_message(&status);
         let line = read_status(&m).line();
         if line != self.logged {
             eprintln!("executive: {line}");
@@ -150,7 +151,7 @@ impl ExecutiveStage {
         }
         out.send("status", m, p);
         if let Some(control) = &self.control {
-            control.set_status(cell_status(&self.executive.status()));
+            control.set_status(cell_status(&status));
         }
     }
 }
