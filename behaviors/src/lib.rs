@@ -14,6 +14,7 @@
 
 mod blackboard;
 mod builtin;
+mod log;
 mod model;
 mod ports;
 mod registry;
@@ -24,5 +25,5 @@ pub use blackboard::Blackboard;
 pub use model::nodes_model_xml;
 pub use ports::{Direction, PortError, PortSpec, PortValue};
 pub use registry::{Ctx, Leaf, LeafKind, Registry};
-pub use tree::{Failure, Snapshot, Status, Tree};
+pub use tree::{Failure, NodeStatus, OutlineNode, Snapshot, Status, Transition, Tree};
 pub use xml::{MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES};

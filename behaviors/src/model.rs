@@ -38,7 +38,7 @@ pub fn nodes_model_xml<W: 'static>(registry: &Registry<W>) -> String {
     out
 }
 
-fn escape(s: &str) -> String {
+pub(crate) fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 

@@ -40,6 +40,19 @@ pub struct Attempt {
     pub attempt: u64,
 }
 
+/// One node of [`Tree::outline`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct OutlineNode {
+    /// Its UID (BT.CPP's numbering, as in [`Transition::uid`]).
+    pub uid: u16,
+    /// How far below the root (0).
+    pub depth: usize,
+    /// Its type: a built-in control's or a registered leaf's ID.
+    pub id: String,
+    /// Its `name` attribute (the ID when it has none).
+    pub name: String,
+}
+
 /// Where the tree is, after a tick.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Snapshot {
@@ -51,12 +64,41 @@ pub struct Snapshot {
     pub last_failure: Option<Failure>,
 }
 
+/// A node's status between ticks, as BehaviorTree.CPP's loggers record it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum NodeStatus {
+pub enum NodeStatus {
+    /// Not started, or reset after it ended.
     Idle,
+    /// Started and not yet ended.
     Running,
+    /// Ended with success.
     Success,
+    /// Ended with failure.
     Failure,
+}
+
+impl NodeStatus {
+    /// BT.CPP's number for it (`NodeStatus` in `basic_types.h`: IDLE 0, RUNNING 1, SUCCESS 2,
+    /// FAILURE 3; 4, SKIPPED, never occurs here).
+    pub fn code(self) -> u8 {
+        match self {
+            NodeStatus::Idle => 0,
+            NodeStatus::Running => 1,
+            NodeStatus::Success => 2,
+            NodeStatus::Failure => 3,
+        }
+    }
+}
+
+/// One node's change of status, as BT.CPP's loggers record it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Transition {
+    /// The node's UID: BT.CPP's numbering, from 1 in depth-first order of the expanded tree.
+    pub uid: u16,
+    /// The status before.
+    pub from: NodeStatus,
+    /// The status after.
+    pub to: NodeStatus,
 }
 
 impl From<Status> for NodeStatus {
@@ -93,6 +135,9 @@ pub(crate) enum Behaviour<W> {
 pub(crate) struct Slot<W> {
     pub id: String,
     pub name: String,
+    /// The element's other attributes as written (`ID` first for a SubTree, whose `id` is
+    /// `SubTree`), for writing the tree back out.
+    pub attrs: Vec<(String, String)>,
     pub children: Vec<usize>,
     pub status: NodeStatus,
     pub ports: HashMap<&'static str, Binding>,
@@ -112,6 +157,10 @@ pub struct Tree<W> {
     /// An error at tick (a control's port missing or unparsable, impossible thresholds): where
     /// BT.CPP throws, the tree stops — every node fails from then on and the tree is halted.
     pub(crate) fault: Option<Failure>,
+    /// Every status change since the last [`Tree::take_transitions`], when recorded.
+    pub(crate) transitions: Option<Vec<Transition>>,
+    /// The main tree's ID.
+    pub(crate) main: String,
 }
 
 impl<W> Tree<W> {
@@ -206,6 +255,56 @@ impl<W> Tree<W> {
         }
     }
 
+    /// Every node, depth-first in tree order, with its depth below the root (0), its type
+    /// (`Sequence`, `MoveTo`, …) and its name: the tree as a monitor or a log draws it.
+    pub fn outline(&self) -> Vec<OutlineNode> {
+        let mut out = Vec::new();
+        self.outline_from(self.root, 0, &mut out);
+        out
+    }
+
+    fn outline_from(&self, i: usize, depth: usize, out: &mut Vec<OutlineNode>) {
+        let slot = &self.slots[i];
+        out.push(OutlineNode { uid: crate::log::uid_of(i), depth, id: slot.id.clone(), name: slot.name.clone() });
+        for &c in &slot.children {
+            self.outline_from(c, depth + 1, out);
+        }
+    }
+
+    /// The UIDs of the running leaves, in tree order (names can repeat: a subtree included
+    /// twice, unnamed nodes of one type).
+    pub fn running_leaf_uids(&self) -> Vec<u16> {
+        (0..self.slots.len())
+            .filter(|&i| {
+                matches!(self.slots[i].behaviour, Behaviour::Leaf(_)) && self.slots[i].status == NodeStatus::Running
+            })
+            .map(crate::log::uid_of)
+            .collect()
+    }
+
+    /// Records every status change from now on, for [`Tree::take_transitions`] (a tree logger).
+    pub fn record_transitions(&mut self) {
+        self.transitions.get_or_insert_with(Vec::new);
+    }
+
+    /// The status changes since the last call, in the order they happened (none unless
+    /// [`Tree::record_transitions`] was called).
+    pub fn take_transitions(&mut self) -> Vec<Transition> {
+        self.transitions.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    /// Sets node `i`'s status, recording the change.
+    fn set_status(&mut self, i: usize, to: NodeStatus) {
+        let from = self.slots[i].status;
+        if from == to {
+            return;
+        }
+        self.slots[i].status = to;
+        if let Some(log) = &mut self.transitions {
+            log.push(Transition { uid: crate::log::uid_of(i), from, to });
+        }
+    }
+
     /// The IDs of every node instance, in tree order (for tests and tools).
     pub fn node_ids(&self) -> Vec<String> {
         let mut out = Vec::new();
@@ -248,6 +347,11 @@ impl<W> Tree<W> {
         if self.fault.is_some() {
             return Status::Failure; // unwinding after an error at tick: no node runs
         }
+        // A control (or subtree) is running from the moment it is ticked, before its children,
+        // as BT.CPP's controls set themselves RUNNING: its loggers see the parent start first.
+        if !matches!(self.slots[i].behaviour, Behaviour::Leaf(_)) && self.slots[i].status == NodeStatus::Idle {
+            self.set_status(i, NodeStatus::Running);
+        }
         let status = match &self.slots[i].behaviour {
             Behaviour::Leaf(_) => self.tick_leaf(i, world, now),
             Behaviour::SubTree => {
@@ -263,7 +367,7 @@ impl<W> Tree<W> {
                 self.tick_control(kind, i, world, now)
             }
         };
-        self.slots[i].status = status.into();
+        self.set_status(i, status.into());
         status
     }
 
@@ -337,7 +441,7 @@ impl<W> Tree<W> {
                 *self.progress(i) = Progress::default();
             }
         }
-        self.slots[i].status = NodeStatus::Idle;
+        self.set_status(i, NodeStatus::Idle);
     }
 
     fn child(&self, i: usize, k: usize) -> usize {

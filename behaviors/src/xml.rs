@@ -97,11 +97,21 @@ impl<W: 'static> Tree<W> {
             file: path.into(),
             interrupt: None,
             fault: None,
+            transitions: None,
+            main: main.clone(),
         };
         let mut stack = vec![main.clone()];
         tree.root = builder.tree_body(&mut tree, main_node, 0, &mut stack)?;
         Ok(tree)
     }
+}
+
+/// The attributes of `node` as written, but for those named in `skip`.
+fn written_attrs(node: Node, skip: &[&str]) -> Vec<(String, String)> {
+    node.attributes()
+        .filter(|a| !skip.contains(&a.name()))
+        .map(|a| (a.name().to_string(), a.value().to_string()))
+        .collect()
 }
 
 /// Elements above a tree's first node: `<root>` and `<BehaviorTree>`.
@@ -270,9 +280,11 @@ impl<W: 'static> Builder<'_, '_, W> {
         let ports = self.bind(&tree.board, node, id, explicit, &specs, scope)?;
         let name = node.attribute("name").unwrap_or(id).to_string();
         let index = tree.slots.len();
+        let attrs = written_attrs(node, &["ID", "name"]);
         tree.slots.push(Slot {
             id: id.to_string(),
             name,
+            attrs,
             children: Vec::new(),
             status: NodeStatus::Idle,
             ports,
@@ -419,9 +431,12 @@ impl<W: 'static> Builder<'_, '_, W> {
             tree.board.set_local_text(child_scope, key, text);
         }
         let index = tree.slots.len();
+        let attrs =
+            std::iter::once(("ID".to_string(), id.to_string())).chain(written_attrs(node, &["ID", "name"])).collect();
         tree.slots.push(Slot {
             id: "SubTree".into(),
             name: node.attribute("name").unwrap_or(id).to_string(),
+            attrs,
             children: Vec::new(),
             status: NodeStatus::Idle,
             ports: HashMap::new(),

@@ -47,6 +47,17 @@ fn a_good_tree_loads() {
 }
 
 #[test]
+fn the_outline_gives_every_node_its_depth_and_name() {
+    let tree = load(&wrap(
+        r#"<Fallback name="Either"><Sequence name="First"><Move count="1" result="{r}" name="Go"/></Sequence><Near what="peg"/></Fallback>"#,
+    ))
+    .unwrap();
+    let outline = tree.outline();
+    let got: Vec<(usize, &str, &str)> = outline.iter().map(|n| (n.depth, n.id.as_str(), n.name.as_str())).collect();
+    assert_eq!(got, [(0, "Fallback", "Either"), (1, "Sequence", "First"), (2, "Move", "Go"), (1, "Near", "Near")]);
+}
+
+#[test]
 fn malformed_xml_names_the_line() {
     rejects(
         "<root BTCPP_format=\"4\">\n<BehaviorTree ID=\"Main\">\n<Sequence>\n</BehaviorTree></root>",
