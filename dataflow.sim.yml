@@ -110,6 +110,7 @@ nodes:
     args: node executive
     env:
       GARMENTFLOW_EXECUTIVE: config/executive.yaml
+      GARMENTFLOW_TREE_LOG: out/tree.db3    # every transition, for Groot2 (BT.CPP's SQLite log + out/tree.btlog)
     inputs:
       tick: dora/timer/millis/50      # config/executive.yaml: tick_hz 20
       grasp_pose: {source: pose/grasp_pose, queue_size: 1}

@@ -24,6 +24,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("garmentflow-segmenter", 2),
     ("garmentflow-drivers", 2),
     ("garmentflow-executive", 2),
+    ("garmentflow-treelog", 2),
     ("garmentflow-sim", 2),
     // The pipeline and the configuration that chooses its variants.
     ("garmentflow-perception", 3),
@@ -43,6 +44,8 @@ const ONLY_IN: &[(&str, &[&str])] = &[
     ("mujoco-rs", &["garmentflow-sim"]),
     ("ort", &["garmentflow-segmenter"]),
     ("iceoryx2", &["garmentflow-nodes"]),
+    ("rusqlite", &["garmentflow-treelog"]),
+    ("ratatui", &["garmentflow"]),
 ];
 
 const OPERATORS: &[&str] = &[

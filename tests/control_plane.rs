@@ -25,6 +25,43 @@ fn cell(action: &str, name: &str) -> (i32, serde_json::Value) {
     (code, reply)
 }
 
+/// A child process killed if the test fails before it is waited for.
+struct Run(Option<std::process::Child>);
+
+impl Run {
+    fn wait_with_output(mut self) -> std::process::Output {
+        self.0.take().unwrap().wait_with_output().unwrap()
+    }
+}
+
+impl Drop for Run {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.0.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// `garmentflow sim run` of the simulated cell (HSV on the blue collar, no visual log) serving
+/// the control plane as `name`, with `args` and a transcript.
+fn sim_run(name: &str, args: &[&str], transcript: &Path) -> Run {
+    let flow = repo().join("dataflow.sim.yml");
+    let hsv = repo().join("config/regions/collar.yaml");
+    Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["sim", "run", "--dataflow", flow.to_str().unwrap(), "--profile", hsv.to_str().unwrap()])
+        .args(["--without", "viz", "--cell", name])
+        .args(args)
+        .arg("--transcript")
+        .arg(transcript)
+        .current_dir(repo())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .map(|c| Run(Some(c)))
+        .unwrap()
+}
+
 fn phase(reply: &serde_json::Value) -> &str {
     reply["status"]["phase"].as_str().unwrap_or_default()
 }
@@ -46,18 +83,7 @@ fn an_operator_pauses_the_carry_the_arm_holds_still_and_the_resumed_task_hangs_t
     let dir = std::env::temp_dir().join(format!("gf-control-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let transcript = dir.join("transcript.jsonl");
-    let flow = repo().join("dataflow.sim.yml");
-    let hsv = repo().join("config/regions/collar.yaml");
-    let run = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
-        .args(["sim", "run", "--dataflow", flow.to_str().unwrap(), "--profile", hsv.to_str().unwrap()])
-        .args(["--without", "viz", "--seconds", "90", "--cell", &name])
-        .arg("--transcript")
-        .arg(&transcript)
-        .current_dir(repo())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let run = sim_run(&name, &["--seconds", "90"], &transcript);
 
     // Wait for the carry across the rod: the garment held, high above the table; a watcher
     // follows the published status from the first answer on.
@@ -93,7 +119,7 @@ fn an_operator_pauses_the_carry_the_arm_holds_still_and_the_resumed_task_hangs_t
     let (code, reply) = cell("resume", &name);
     assert_eq!((code, phase(&reply)), (0, "running"), "{reply}");
 
-    let out = run.wait_with_output().unwrap();
+    let out = run.wait_with_output();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("succeeded"), "the resumed task ends as it would have: {stdout}");
@@ -146,5 +172,103 @@ fn an_operator_pauses_the_carry_the_arm_holds_still_and_the_resumed_task_hangs_t
     assert!(joints.len() > 20, "the cell ran on while paused: {} arm states", joints.len());
     let still = &joints[3..];
     assert!(still.iter().all(|j| j == &still[0]), "the arm moved while paused");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `garmentflow cell <args…> --cell <cell> --json`, run in the repository (a relative profile
+/// path is the asker's).
+fn cell_in_repo(args: &[&str], name: &str) -> (i32, serde_json::Value) {
+    let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .arg("cell")
+        .args(args)
+        .args(["--cell", name, "--json"])
+        .current_dir(repo())
+        .output()
+        .unwrap();
+    let reply = serde_json::from_str(String::from_utf8_lossy(&out.stdout).trim()).unwrap_or_else(
+        |_| serde_json::json!({ "stderr": String::from_utf8_lossy(&out.stderr), "stdout": String::from_utf8_lossy(&out.stdout) }),
+    );
+    (out.status.code().unwrap_or(-1), reply)
+}
+
+#[test]
+fn an_operator_switches_a_shirt_cell_to_the_waistband_and_perception_finds_nothing_from_then_on() {
+    let name = format!("test-profile-{}", std::process::id());
+    let dir = std::env::temp_dir().join(format!("gf-profile-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let transcript = dir.join("transcript.jsonl");
+    let run = sim_run(&name, &["--seconds", "120", "--settle", "1"], &transcript);
+
+    // Once the tree acts on the collar's perception (it found a grasp): pause, switch the
+    // region, resume.
+    let start = Instant::now();
+    loop {
+        let (code, reply) = cell("status", &name);
+        let active = reply["status"]["active"].as_array().cloned().unwrap_or_default();
+        if code == 0 && active.iter().any(|a| a == "PreGrasp") {
+            break;
+        }
+        assert!(!matches!(phase(&reply), "succeeded" | "failed"), "ended before the grasp: {reply}");
+        assert!(start.elapsed() < Duration::from_secs(240), "the cell never ran: {reply}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let (code, reply) = cell("pause", &name);
+    assert_eq!((code, phase(&reply)), (0, "paused"), "{reply}");
+    let (code, reply) = cell_in_repo(&["profile", "Cargo.toml"], &name);
+    assert_eq!(code, 2, "a file that is no profile is refused: {reply}");
+    assert!(reply["message"].as_str().unwrap().contains("cannot switch to"), "{reply}");
+    let (code, reply) = cell_in_repo(&["profile", "config/regions/nowhere.yaml"], &name);
+    assert_eq!(code, 1, "a file that does not exist never leaves the asker: {reply}");
+    let (code, reply) = cell("status", &name);
+    assert!(code == 0 && reply["status"]["profile"].is_null(), "the refusals changed nothing: {reply}");
+    let (code, reply) = cell_in_repo(&["profile", "config/regions/waistband.yaml"], &name);
+    assert_eq!(code, 0, "{reply}");
+    let waistband = repo().join("config/regions/waistband.yaml").display().to_string();
+    assert_eq!(reply["status"]["profile"].as_str(), Some(waistband.as_str()), "{reply}");
+    // The cell keeps running while paused: its perception nodes take the switch at their next frame.
+    std::thread::sleep(Duration::from_secs(1));
+    let (code, reply) = cell("resume", &name);
+    assert_eq!((code, phase(&reply)), (0, "running"), "{reply}");
+    std::thread::sleep(Duration::from_secs(3));
+    let (code, reply) = cell("stop", &name);
+    assert_eq!((code, phase(&reply)), (0, "halted"), "{reply}");
+    assert_eq!(reply["status"]["cell"].as_str(), Some(name.as_str()), "the reply names the cell: {reply}");
+
+    let out = run.wait_with_output();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stdout.contains("tree halted"), "the run ends with the stop: {stdout}");
+    assert!(stderr.contains("segmenter: region profile now"), "{stderr}");
+
+    // The grasp poses: found on the collar before the pause, none (every frame a `no_grasp`)
+    // once the tree ran again.
+    let text = std::fs::read_to_string(&transcript).unwrap();
+    let (mut state, mut before, mut after) = ("running", Vec::new(), Vec::new());
+    for line in text.lines() {
+        let m: serde_json::Value = serde_json::from_str(line).unwrap();
+        match (m["node"].as_str().unwrap(), m["output"].as_str().unwrap()) {
+            ("executive", "status") => {
+                let phase = m["metadata"]["phase"].as_str().unwrap_or_default();
+                state = match (state, phase.contains("\"paused\"")) {
+                    ("running", true) => "paused",
+                    ("paused", false) => "resumed",
+                    (s, _) => s,
+                };
+            }
+            ("pose", "grasp_pose") => {
+                let found = m["metadata"].get("no_grasp").is_none();
+                match state {
+                    "running" => before.push(found),
+                    "resumed" => after.push(found),
+                    _ => {}
+                }
+            }
+            _ => {}
+        }
+    }
+    assert!(before.iter().any(|&f| f), "the collar was found before the switch: {before:?}");
+    assert!(after.len() >= 10, "perception ran on after the switch: {} frames", after.len());
+    assert!(after.iter().all(|&f| !f), "a grasp found after the switch to the waistband: {after:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -15,14 +15,15 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use dora_node_api::Parameter;
-use garmentflow_nodes::control::{ControlClient, Request};
+use garmentflow_nodes::control::{ControlClient, Request, StageWatch};
 use garmentflow_nodes::recording::read_recording;
+use garmentflow_nodes::runtime::StageReport;
 use serde_yaml::Value;
-use support::{in_order, repo, run_dora, visited, write_with_recorder};
+use support::{in_order, repo, run_dora_in_cell, visited, write_with_recorder};
 
-/// `dataflow.sim.yml` run from the test binary, with absolute configuration paths, a recorder,
-/// and the executive's control plane named `cell`.
-fn dataflow(dir: &Path, cell: &str) -> PathBuf {
+/// `dataflow.sim.yml` run from the test binary, with absolute configuration paths and a
+/// recorder of `topics` (the cell's name comes from the environment of `dora run`).
+fn dataflow(dir: &Path, topics: &[&str]) -> PathBuf {
     let root = repo();
     let bin = env!("CARGO_BIN_EXE_garmentflow");
     let doc: Value = serde_yaml::from_str(&std::fs::read_to_string(root.join("dataflow.sim.yml")).unwrap()).unwrap();
@@ -31,10 +32,6 @@ fn dataflow(dir: &Path, cell: &str) -> PathBuf {
         let m = node.as_mapping_mut().unwrap();
         m.remove("build");
         m.insert("path".into(), bin.into());
-        if m.get("id").and_then(Value::as_str) == Some("executive") {
-            let env = m.get_mut("env").and_then(Value::as_mapping_mut).expect("the executive has an env");
-            env.insert("GARMENTFLOW_CELL".into(), cell.into());
-        }
         if let Some(env) = m.get_mut("env").and_then(Value::as_mapping_mut) {
             for (key, value) in env.iter_mut() {
                 let rel = value.as_str().unwrap_or_default();
@@ -46,7 +43,7 @@ fn dataflow(dir: &Path, cell: &str) -> PathBuf {
             }
         }
     }
-    write_with_recorder(nodes, dir, &["executive/status", "sim/outcome"], "dataflow.sim.yml")
+    write_with_recorder(nodes, dir, topics, "dataflow.sim.yml")
 }
 
 #[test]
@@ -54,11 +51,14 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
     let dir = std::env::temp_dir().join(format!("gf-dora-sim-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let cell = format!("test-dora-sim-{}", std::process::id());
-    let flow = dataflow(&dir, &cell);
-    let operator = std::thread::spawn(move || pause_the_carry(&cell));
+    let flow = dataflow(&dir, &["executive/status", "sim/outcome"]);
+    let operator = {
+        let cell = cell.clone();
+        std::thread::spawn(move || pause_the_carry(&cell))
+    };
     // The tree takes ~30 s of simulated time to its verdict (6 s of it the hang check's wait, 2 s
     // the operator's pause); the margin is for a loaded machine.
-    let logs = run_dora(&flow, &dir, "75s");
+    let logs = run_dora_in_cell(&flow, &dir, "75s", &cell);
     let phases = operator.join().unwrap().unwrap_or_else(|e| panic!("the operator: {e}\n{logs}"));
     assert_eq!(phases, ["paused", "paused", "running"], "after pause, 2 s later, after resume");
 
@@ -146,9 +146,108 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
 /// The operator, from another thread as from another terminal: waits for the carry over the
 /// rod, pauses it for 2 s, resumes. Returns the phase after each request.
 fn pause_the_carry(cell: &str) -> Result<Vec<String>, String> {
+    let client = attach_when_running(cell, "OverHook", Duration::from_secs(70))?;
+    let ask = |r: Request| client.request(r, Duration::from_secs(5)).map_err(|e| e.to_string());
+    let mut phases = vec![ask(Request::Pause)?.status.phase];
+    std::thread::sleep(Duration::from_secs(2));
+    phases.push(ask(Request::Status)?.status.phase);
+    phases.push(ask(Request::Resume)?.status.phase);
+    Ok(phases)
+}
+
+#[test]
+fn an_operator_switches_the_region_to_the_waistband_and_the_stopped_cell_ends_its_dataflow() {
+    let dir = std::env::temp_dir().join(format!("gf-dora-stop-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cell = format!("test-dora-stop-{}", std::process::id());
+    let flow = dataflow(&dir, &["executive/status", "executive/robot_command", "pose/grasp_pose"]);
+    let operator = {
+        let cell = cell.clone();
+        std::thread::spawn(move || switch_then_stop(&cell))
+    };
     let start = Instant::now();
-    let late =
-        |what: &str| if start.elapsed() > Duration::from_secs(70) { Err(format!("no {what} in 70 s")) } else { Ok(()) };
+    let logs = run_dora_in_cell(&flow, &dir, "150s", &cell);
+    let took = start.elapsed();
+    let (switched_ns, reports) = operator.join().unwrap().unwrap_or_else(|e| panic!("the operator: {e}\n{logs}"));
+    assert!(
+        took < Duration::from_secs(130),
+        "the dataflow ran to --stop-after ({took:?}): the stop did not end it\n{logs}"
+    );
+
+    let messages = read_recording(&dir.join("run.mcap")).unwrap();
+    let text = |m: &dora_node_api::MetadataParameters, key: &str| match m.get(key) {
+        Some(Parameter::String(s)) => s.clone(),
+        _ => String::new(),
+    };
+    let last_status = messages.iter().rev().find(|m| m.topic == "executive/status").expect("statuses");
+    assert_eq!(text(&last_status.metadata, "phase"), "halted");
+    let commands: Vec<String> =
+        messages.iter().filter(|m| m.topic == "executive/robot_command").map(|m| text(&m.metadata, "kind")).collect();
+    assert_eq!(commands.last().map(String::as_str), Some("stop"), "the arm's last command: {commands:?}");
+
+    // Perception: grasps on the collar before the switch; from the first frame without one after
+    // it (frames already in the pipeline may still carry the collar's), none.
+    let poses: Vec<(u64, bool)> = messages
+        .iter()
+        .filter(|m| m.topic == "pose/grasp_pose")
+        .map(|m| (m.log_time, !m.metadata.contains_key("no_grasp")))
+        .collect();
+    assert!(poses.iter().any(|&(t, found)| found && t < switched_ns), "no collar grasp before the switch");
+    let after: Vec<&(u64, bool)> = poses.iter().filter(|(t, _)| *t > switched_ns).collect();
+    let first_none = after.iter().position(|(_, found)| !found).expect("no frame without a grasp after the switch");
+    let (first_none_at, _) = after[first_none];
+    assert!(first_none_at - switched_ns < 1_000_000_000, "the switch took over a second to reach the pose node");
+    assert!(after[first_none..].iter().all(|(_, found)| !found), "a grasp found on the waistband profile");
+    assert!(after.len() - first_none >= 10, "perception ran on after the switch: {} frames", after.len());
+    eprintln!(
+        "the switch reached the pose node {:.0} ms after its answer, {first_none} frames still on the collar",
+        (first_none_at - switched_ns) as f64 / 1e6
+    );
+
+    // Every node reported its rate and handling time to the control plane each second.
+    for node in ["sim", "segmenter", "clusterer", "skeletoniser", "surface-variation", "pose", "executive"] {
+        let mine: Vec<_> = reports.iter().filter(|r| r.node == node).collect();
+        assert!(mine.len() >= 2, "{node}: {} reports in the operator's ~3 s", mine.len());
+        let rate = mine.iter().map(|r| r.inputs as f64 / r.period_s).fold(0.0, f64::max);
+        assert!(rate > 5.0, "{node} handled {rate:.1} inputs/s");
+        assert!(mine.iter().all(|r| r.mean_ms <= r.max_ms && r.max_ms < 1000.0), "{node}: {mine:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The operator: once the tree acts on a collar grasp, switches the cell to the waistband
+/// profile, lets it run 3 s and stops it. Returns when the switch was answered (ns since the
+/// Unix epoch, the recorder's clock) and the stage reports heard from the switch to the stop.
+fn switch_then_stop(cell: &str) -> Result<(u64, Vec<StageReport>), String> {
+    let client = attach_when_running(cell, "PreGrasp", Duration::from_secs(100))?;
+    let ask = |r: Request| client.request(r, Duration::from_secs(5)).map_err(|e| e.to_string());
+    let plane = ask(Request::Status)?.status.plane;
+    let stages = StageWatch::open(&plane).map_err(|e| e.to_string())?;
+    let path = repo().join("config/regions/waistband.yaml").display().to_string();
+    let reply = ask(Request::Profile { path: path.clone() })?;
+    if !reply.ok || reply.status.profile.as_deref() != Some(path.as_str()) {
+        return Err(format!("the switch: {reply:?}"));
+    }
+    let switched = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as u64;
+    let mut reports = Vec::new();
+    let listening = Instant::now();
+    while listening.elapsed() < Duration::from_secs(3) {
+        reports.extend(stages.drain().map_err(|e| e.to_string())?);
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let reply = ask(Request::Stop)?;
+    if !reply.ok || reply.status.phase != "halted" {
+        return Err(format!("the stop: {reply:?}"));
+    }
+    reports.extend(stages.drain().map_err(|e| e.to_string())?);
+    Ok((switched, reports))
+}
+
+/// Attaches to `cell` once its control plane is up and waits until the tree runs `leaf`, both
+/// within `within`; an error when the task ends first.
+fn attach_when_running(cell: &str, leaf: &str, within: Duration) -> Result<ControlClient, String> {
+    let start = Instant::now();
+    let late = |what: &str| if start.elapsed() > within { Err(format!("no {what} in {within:?}")) } else { Ok(()) };
     let client = loop {
         match ControlClient::connect(cell) {
             Ok(c) => break c,
@@ -158,21 +257,15 @@ fn pause_the_carry(cell: &str) -> Result<Vec<String>, String> {
             }
         }
     };
-    let ask = |r: Request| client.request(r, Duration::from_secs(5)).map_err(|e| e.to_string());
     loop {
-        let status = ask(Request::Status)?.status;
-        if status.active.iter().any(|a| a == "OverHook") {
-            break;
+        let status = client.request(Request::Status, Duration::from_secs(5)).map_err(|e| e.to_string())?.status;
+        if status.active.iter().any(|a| a == leaf) {
+            return Ok(client);
         }
         if matches!(status.phase.as_str(), "succeeded" | "failed") {
-            return Err(format!("the task ended before the carry: {}", status.line()));
+            return Err(format!("the task ended before {leaf}: {}", status.line()));
         }
-        late("carry")?;
+        late(leaf)?;
         std::thread::sleep(Duration::from_millis(50));
     }
-    let mut phases = vec![ask(Request::Pause)?.status.phase];
-    std::thread::sleep(Duration::from_secs(2));
-    phases.push(ask(Request::Status)?.status.phase);
-    phases.push(ask(Request::Resume)?.status.phase);
-    Ok(phases)
 }

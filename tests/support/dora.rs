@@ -35,8 +35,24 @@ pub fn write_with_recorder(mut nodes: Vec<Value>, dir: &Path, topics: &[&str], n
 
 /// Runs `dora run --stop-after <stop_after> <flow>` in `dir`, asserts it succeeded, and returns
 /// its output.
+#[allow(dead_code)] // each test binary that includes this module uses some of it
 pub fn run_dora(flow: &Path, dir: &Path, stop_after: &str) -> String {
-    let out = Command::new("dora")
+    run_dora_with(flow, dir, stop_after, None)
+}
+
+/// [`run_dora`] with every node in the cell named `cell` (`GARMENTFLOW_CELL` in the environment
+/// dora starts the nodes with).
+#[allow(dead_code)]
+pub fn run_dora_in_cell(flow: &Path, dir: &Path, stop_after: &str, cell: &str) -> String {
+    run_dora_with(flow, dir, stop_after, Some(cell))
+}
+
+fn run_dora_with(flow: &Path, dir: &Path, stop_after: &str, cell: Option<&str>) -> String {
+    let mut dora = Command::new("dora");
+    if let Some(cell) = cell {
+        dora.env("GARMENTFLOW_CELL", cell);
+    }
+    let out = dora
         .args(["run", "--stop-after", stop_after])
         .arg(flow)
         .current_dir(dir)

@@ -129,6 +129,7 @@ impl HangingEval {
                     transcript: None,
                     last_frames: None,
                     cell: None,
+                    tree_log: None,
                 };
                 let run =
                     run_cell(&plan).map_err(|e| BenchError::Trial(format!("{garment} {config} seed {seed}: {e:#}")))?;

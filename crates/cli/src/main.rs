@@ -19,8 +19,11 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Talk to a running cell (its executive's control plane): status, pause, resume, stop, retry.
+    /// Talk to a running cell (its executive's control plane): status, pause, resume, stop,
+    /// retry, a region profile.
     Cell(commands::cell::CellArgs),
+    /// Watch a running cell in the terminal: its tree, stages and arm; keys pause, resume, stop.
+    Monitor(commands::monitor::MonitorArgs),
     /// Check a cell's configuration: dataflows and every file their nodes name.
     Config(commands::config::ConfigArgs),
     /// Estimate a grasp pose from a depth image, a region mask and the camera model.
@@ -60,6 +63,7 @@ fn main() -> ExitCode {
     };
     match cli.command {
         Command::Cell(args) => commands::cell::run(&args),
+        Command::Monitor(args) => commands::monitor::run(&args),
         Command::Config(args) => commands::config::run(&args),
         Command::Grasp(args) => commands::grasp::run(&args),
         Command::Node(args) => commands::node::run(&args),

@@ -183,6 +183,12 @@ impl Cell {
         self.perception_count += 1;
     }
 
+    /// Forgets the latest perception result (the region profile changed): a leaf waiting for a
+    /// grasp waits for the next one.
+    pub fn forget_perception(&mut self) {
+        self.perception = None;
+    }
+
     /// Takes in a hang check that arrived at tick time `at`.
     pub fn set_hang(&mut self, state: HangState, at: std::time::Duration) {
         self.hang = Some((state, at));

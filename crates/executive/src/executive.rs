@@ -256,6 +256,32 @@ impl Executive {
         }
     }
 
+    /// Records the tree's status changes from now on ([`Executive::take_transitions`]).
+    pub fn record_transitions(&mut self) {
+        self.tree.record_transitions();
+    }
+
+    /// The tree's status changes since the last call, in order (for a tree log).
+    pub fn take_transitions(&mut self) -> Vec<garmentflow_behaviors::Transition> {
+        self.tree.take_transitions()
+    }
+
+    /// The tree as BT.CPP's loggers store it (node UIDs, subtree paths, the node models) and
+    /// each node's UID and full path: what a tree log's header holds.
+    pub fn tree_log_header(&self) -> (String, Vec<(u16, String)>) {
+        (self.tree.metadata_xml(&garmentflow_behaviors::nodes_model_xml(&registry())), self.tree.node_paths())
+    }
+
+    /// The UIDs of the tree's running leaves ([`garmentflow_behaviors::Tree::running_leaf_uids`]).
+    pub fn running_uids(&self) -> Vec<u16> {
+        self.tree.running_leaf_uids()
+    }
+
+    /// The tree's outline ([`garmentflow_behaviors::Tree::outline`]).
+    pub fn outline(&self) -> Vec<garmentflow_behaviors::OutlineNode> {
+        self.tree.outline()
+    }
+
     /// The task's status.
     pub fn status(&self) -> ExecutiveStatus {
         let snap = self.tree.snapshot();

@@ -104,7 +104,7 @@ fn iceoryx2_hop(c: &mut Criterion) {
 fn control_status(c: &mut Criterion) {
     use garmentflow_nodes::control::{CellStatus, ControlClient, ControlServer, Request};
     let cell = format!("bench-{}", std::process::id());
-    let server = ControlServer::start(&cell).expect("the control plane starts");
+    let server = ControlServer::start(&cell, None).expect("the control plane starts");
     server.set_status(CellStatus {
         phase: "running".into(),
         active: vec!["OverHook".into()],

@@ -10,7 +10,7 @@ use crate::dataflow::{Dataflow, NodeSpec};
 use crate::lockstep::{Lockstep, Sent};
 use crate::message::cell::{read_outcome, read_status};
 use crate::registry::{env_flags, find, stage_for_spec};
-use crate::runtime::Stage;
+use crate::runtime::{apply_profile, CellOrder, CellPlane, Stage};
 
 /// How to run the simulated cell.
 #[derive(Debug, Clone)]
@@ -44,14 +44,17 @@ pub struct CellPlan {
     /// Serve the executive's control plane under this name (`garmentflow cell … --cell NAME`
     /// attaches to the run); none by default, so that runs side by side do not collide.
     pub cell: Option<String>,
+    /// Write the tree's transitions to this BT.CPP SQLite log (and its `.btlog`); without it the
+    /// run writes none, whatever the dataflow's executive sets (runs side by side would share it).
+    pub tree_log: Option<PathBuf>,
 }
 
 /// What a run came to.
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct CellRun {
     /// The tree's last phase (`succeeded`, `failed`, or `halted`: the time ran out first, or an
-    /// operator stopped the task with `garmentflow cell stop`, after which the run goes on to
-    /// `seconds`).
+    /// operator stopped the task with `garmentflow cell stop`, after which the run ends as after
+    /// a verdict).
     pub phase: String,
     /// The most attempts the tree made at grasping.
     pub attempt: i64,
@@ -116,7 +119,7 @@ impl CellRun {
                     }
                     self.last_failure = line;
                 }
-                if self.ended_at.is_none() && matches!(self.phase.as_str(), "succeeded" | "failed") {
+                if self.ended_at.is_none() && matches!(self.phase.as_str(), "succeeded" | "failed" | "halted") {
                     self.ended_at = Some(s.time.as_secs_f64());
                     self.points_at_verdict = self.seen_points;
                 }
@@ -215,6 +218,18 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
             .ok_or_else(|| eyre::eyre!("{file}: no `node executive` node to serve the control plane"))?;
         override_env(executive, "GARMENTFLOW_CELL", cell.clone(), &file)?;
     }
+    let executive = flow.nodes.iter_mut().find(|n| n.node_name() == Some("executive"));
+    match (&plan.tree_log, executive) {
+        (Some(log), Some(executive)) => {
+            let absolute = std::path::absolute(log).map_err(|e| eyre::eyre!("{}: {e}", log.display()))?;
+            override_env(executive, "GARMENTFLOW_TREE_LOG", absolute.display().to_string(), &file)?;
+        }
+        (Some(_), None) => eyre::bail!("{file}: no `node executive` node to write a tree log"),
+        (None, Some(executive)) => {
+            executive.env.remove("GARMENTFLOW_TREE_LOG");
+        }
+        (None, None) => {}
+    }
     let dir = flow.dir().to_path_buf();
     let mut cell = Lockstep::new(&flow, |n| -> eyre::Result<Option<Box<dyn Stage>>> {
         if plan.without.contains(&n.id) {
@@ -244,8 +259,24 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
             let _ = writeln!(w, "{}", transcript_line(s));
         }
     };
+    // The cell's orders (a region profile switched by an operator) reach the stages between steps.
+    let mut orders = match &plan.cell {
+        Some(cell) => Some(crate::control::NodePlane::open(cell, None)?),
+        None => None,
+    };
     let limit = Duration::from_secs_f64(plan.seconds);
     loop {
+        for order in orders.as_mut().map(|o| o.poll()).unwrap_or_default() {
+            // An ordered end needs nothing here: the run ends with the halted task.
+            if let CellOrder::SwitchProfile(path) = order {
+                for (id, stage) in cell.stages_mut() {
+                    if let Some(stage) = stage {
+                        // A stage that cannot take it keeps its own and says so in the log.
+                        let _ = apply_profile(id, stage, &path);
+                    }
+                }
+            }
+        }
         let end = match run.ended_at {
             Some(t) => limit.min(Duration::from_secs_f64(t + plan.settle)),
             None => limit,

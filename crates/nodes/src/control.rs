@@ -1,6 +1,7 @@
 //! The cell's control plane on iceoryx2: a running executive answers requests (`status`,
-//! `pause`, `resume`, `stop`, `retry`) from any process on the machine and publishes its status,
-//! through shared memory and with no broker, beside the dataflow and without a change to it.
+//! `pause`, `resume`, `stop`, `retry`, `profile`) from any process on the machine and publishes
+//! its status, through shared memory and with no broker, beside the dataflow and without a change
+//! to it; the cell's other nodes follow its orders (switch the region profile, end).
 //!
 //! Services, per cell (`GARMENTFLOW_CELL`, default `cell`):
 //!
@@ -10,10 +11,19 @@
 //! | `garmentflow/<cell>/control-requested` | event | a client sent a request (wakes the server) |
 //! | `garmentflow/<cell>/control-answered` | event | the server answered (wakes the clients) |
 //! | `garmentflow/<cell>/status` | publish-subscribe | JSON [`CellStatus`], on every change and every second |
+//! | `garmentflow/<plane>/orders` | publish-subscribe, history 1 | JSON orders to every node of the dataflow: the region profile, whether to end ([`NodePlane`]) |
+//! | `garmentflow/<plane>/stages` | publish-subscribe, a publisher per node | JSON [`StageReport`]: each node's rate and handling time, every second ([`StageWatch`]) |
 //!
 //! The server runs on its own thread (iceoryx2 ports stay on the thread that made them), so a
 //! `status` is answered at once from the latest snapshot; a command is handed to the executive,
 //! which carries it out at its next tick and answers with what it did.
+//!
+//! The cell's name is for operators; the nodes of a dataflow meet their executive on services
+//! named by the dataflow they share (`<plane>` is `dataflow-<dora's uuid>` under dora, read by
+//! every node from the configuration dora starts it with, and the cell's name in process), so
+//! no node needs the cell's name, and a second dataflow on the machine never hears the first's
+//! orders. The orders service keeps its last message for nodes that subscribe late (a
+//! perception node restarted by dora takes the switched profile, not its dataflow's).
 
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::mpsc;
@@ -21,8 +31,11 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
+
+use crate::runtime::{CellOrder, CellPlane, StageReport};
 
 /// The cell name when none is given.
 pub const DEFAULT_CELL: &str = "cell";
@@ -43,7 +56,7 @@ const IDLE_WAKE: Duration = Duration::from_millis(50);
 pub const STATUS_HEARTBEAT: Duration = Duration::from_secs(1);
 
 /// What an operator asks of a running cell.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Request {
     /// Where the task stands.
@@ -57,34 +70,92 @@ pub enum Request {
     Stop,
     /// Fail the attempt under way so that the tree starts its next one.
     Retry,
+    /// The tree's outline (answered in [`Reply::tree`]).
+    Tree,
+    /// Switch the cell's region profile: the perception nodes use it from their next frame on.
+    Profile {
+        /// The profile file, an absolute path on the cell's machine.
+        path: String,
+    },
 }
 
 impl Request {
     /// Its name on the command line and in the protocol.
-    pub fn as_str(self) -> &'static str {
+    pub fn as_str(&self) -> &'static str {
         match self {
             Request::Status => "status",
             Request::Pause => "pause",
             Request::Resume => "resume",
             Request::Stop => "stop",
             Request::Retry => "retry",
+            Request::Tree => "tree",
+            Request::Profile { .. } => "profile",
         }
     }
 }
 
 /// The executive's status as the control plane reports it.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct CellStatus {
     /// The cell's name.
     pub cell: String,
+    /// Where its nodes meet the executive ([`plane_of`]): what a [`StageWatch`] opens.
+    #[serde(default)]
+    pub plane: String,
     /// `waiting`, `running`, `paused`, `succeeded`, `failed` or `halted`.
     pub phase: String,
     /// The running leaves.
     pub active: Vec<String>,
+    /// Their UIDs ([`TreeLine::uid`]): which of several nodes of one name runs.
+    #[serde(default)]
+    pub active_uids: Vec<u16>,
     /// The attempt under way of the innermost running retry.
     pub attempt: u64,
     /// The last failure, `Node: reason`.
     pub last_failure: Option<String>,
+    /// The region profile the operator switched to (`None`: the dataflow's own).
+    #[serde(default)]
+    pub profile: Option<String>,
+    /// The arm's measured joints, radians (none before the first robot state).
+    #[serde(default)]
+    pub joints: Option<[f64; 6]>,
+    /// The fingers' opening, metres.
+    #[serde(default)]
+    pub gripper_width: Option<f64>,
+    /// The latest perception result the executive took in.
+    #[serde(default)]
+    pub perception: Option<PerceptionSeen>,
+}
+
+/// A perception result as the status reports it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PerceptionSeen {
+    /// The camera frame.
+    pub frame_id: String,
+    /// The grasp, `[x, y, z, qx, qy, qz, qw]` in the robot's base frame (m), if one was found.
+    pub grasp: Option<[f64; 7]>,
+    /// Why none was found.
+    pub no_grasp: Option<String>,
+}
+
+/// One node of the tree's outline, as [`Request::Tree`] answers it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TreeLine {
+    /// The node's UID (BT.CPP's numbering).
+    pub uid: u16,
+    /// Depth below the root (0).
+    pub depth: usize,
+    /// The node's type.
+    pub id: String,
+    /// Its name (what [`CellStatus::active`] lists for a running leaf).
+    pub name: String,
+}
+
+impl TreeLine {
+    /// Whether `status` has this node running.
+    pub fn is_running(&self, status: &CellStatus) -> bool {
+        status.active_uids.contains(&self.uid)
+    }
 }
 
 impl CellStatus {
@@ -92,12 +163,15 @@ impl CellStatus {
     pub fn line(&self) -> String {
         let line =
             garmentflow_executive::status_line(&self.phase, &self.active, self.attempt, self.last_failure.as_deref());
-        format!("{}: {line}", self.cell)
+        match &self.profile {
+            Some(p) => format!("{}: {line} (profile {p})", self.cell),
+            None => format!("{}: {line}", self.cell),
+        }
     }
 }
 
 /// The answer to a [`Request`].
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Reply {
     /// Whether the request was carried out.
     pub ok: bool,
@@ -105,6 +179,16 @@ pub struct Reply {
     pub message: String,
     /// The status after it.
     pub status: CellStatus,
+    /// The tree's outline, answering [`Request::Tree`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tree: Option<Vec<TreeLine>>,
+}
+
+impl Reply {
+    /// A reply with no tree.
+    pub fn new(ok: bool, message: impl Into<String>, status: CellStatus) -> Self {
+        Self { ok, message: message.into(), status, tree: None }
+    }
 }
 
 /// What can go wrong on the control plane.
@@ -163,6 +247,15 @@ fn service_name(cell: &str, service: &str) -> Result<ServiceName, ControlError> 
         .map_err(|e| ControlError::Ipc { cell: cell.into(), what: format!("service name: {e:?}") })
 }
 
+/// An iceoryx2 node for `cell`'s ports. iceoryx2 logs at warning level by default (a line on
+/// every start that it found no config file, which is normal): only errors are shown, unless
+/// `IOX2_LOG_LEVEL` asks for more.
+fn iceoryx2_node(cell: &str) -> Result<Node<ipc::Service>, ControlError> {
+    static QUIET: std::sync::Once = std::sync::Once::new();
+    QUIET.call_once(|| set_log_level_from_env_or(LogLevel::Error));
+    NodeBuilder::new().create::<ipc::Service>().map_err(|e| ipc(cell, "node")(&e))
+}
+
 fn ipc(cell: &str, what: &str) -> impl Fn(&dyn std::fmt::Debug) -> ControlError {
     let (cell, what) = (cell.to_string(), what.to_string());
     move |e| ControlError::Ipc { cell: cell.clone(), what: format!("{what}: {e:?}") }
@@ -193,30 +286,38 @@ impl PendingRequest {
 /// The executive's end: a thread serving the cell's services.
 pub struct ControlServer {
     cell: String,
+    plane: String,
     latest: Arc<Mutex<CellStatus>>,
+    orders: Arc<Mutex<Orders>>,
+    tree: Arc<Mutex<Vec<TreeLine>>>,
     requests: mpsc::Receiver<PendingRequest>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
 
 impl ControlServer {
-    /// Creates the services of `cell` and starts serving them. Fails if the name is bad or
-    /// another executive already serves it.
-    pub fn start(cell: &str) -> Result<Self, ControlError> {
+    /// Creates the services of `cell` and starts serving them; its orders are for the nodes of
+    /// `dataflow` (dora's id; `None` in process). Fails if the name is bad or another executive
+    /// already serves it.
+    pub fn start(cell: &str, dataflow: Option<&str>) -> Result<Self, ControlError> {
         check_cell_name(cell)?;
         let latest =
             Arc::new(Mutex::new(CellStatus { cell: cell.into(), phase: "waiting".into(), ..Default::default() }));
+        let orders = Arc::new(Mutex::new(Orders { dataflow: dataflow.map(str::to_string), ..Default::default() }));
+        let tree = Arc::new(Mutex::new(Vec::new()));
         let (to_executive, requests) = mpsc::sync_channel(16);
         let stop = Arc::new(AtomicBool::new(false));
         let (ready_tx, ready_rx) = mpsc::channel();
+        let plane = plane_of(cell, dataflow);
         let thread = {
-            let (name, latest, stop) = (cell.to_string(), latest.clone(), stop.clone());
+            let shared = Shared { latest: latest.clone(), orders: orders.clone(), tree: tree.clone() };
+            let (name, plane, stop) = (cell.to_string(), plane.clone(), stop.clone());
             std::thread::Builder::new()
                 .name(format!("control {cell}"))
-                .spawn(move || match ServerPorts::open(&name) {
+                .spawn(move || match ServerPorts::open(&name, &plane) {
                     Ok(ports) => {
                         let _ = ready_tx.send(Ok(()));
-                        ports.serve(&latest, &to_executive, &stop);
+                        ports.serve(&shared, &to_executive, &stop);
                     }
                     Err(e) => {
                         let _ = ready_tx.send(Err(e));
@@ -225,7 +326,9 @@ impl ControlServer {
                 .map_err(|e| ControlError::Ipc { cell: cell.into(), what: format!("thread: {e}") })?
         };
         match ready_rx.recv() {
-            Ok(Ok(())) => Ok(Self { cell: cell.into(), latest, requests, stop, thread: Some(thread) }),
+            Ok(Ok(())) => {
+                Ok(Self { cell: cell.into(), plane, latest, orders, tree, requests, stop, thread: Some(thread) })
+            }
             Ok(Err(e)) => {
                 let _ = thread.join();
                 Err(e)
@@ -239,11 +342,35 @@ impl ControlServer {
         &self.cell
     }
 
-    /// Updates the status the server answers and publishes (published when it changes).
-    pub fn set_status(&self, mut status: CellStatus) {
+    /// Updates the status the server answers and publishes (published when it changes);
+    /// returns it as published, named by the cell.
+    pub fn set_status(&self, mut status: CellStatus) -> CellStatus {
         status.cell = self.cell.clone();
+        status.plane = self.plane.clone();
         if let Ok(mut latest) = self.latest.lock() {
-            *latest = status;
+            *latest = status.clone();
+        }
+        status
+    }
+
+    /// Sets the tree's outline, which `tree` requests are answered with.
+    pub fn set_tree(&self, outline: Vec<TreeLine>) {
+        if let Ok(mut tree) = self.tree.lock() {
+            *tree = outline;
+        }
+    }
+
+    /// Orders the cell's nodes to switch to the region profile `path` (checked by the caller).
+    pub fn order_profile(&self, path: &str) {
+        if let Ok(mut orders) = self.orders.lock() {
+            orders.profile = Some(path.to_string());
+        }
+    }
+
+    /// Orders the cell's nodes to end (the task was stopped): the dataflow ends once all have.
+    pub fn order_end(&self) {
+        if let Ok(mut orders) = self.orders.lock() {
+            orders.end = true;
         }
     }
 
@@ -263,6 +390,25 @@ impl Drop for ControlServer {
             let _ = t.join();
         }
     }
+}
+
+/// What the server thread shares with the executive.
+struct Shared {
+    latest: Arc<Mutex<CellStatus>>,
+    orders: Arc<Mutex<Orders>>,
+    tree: Arc<Mutex<Vec<TreeLine>>>,
+}
+
+/// What the executive orders the nodes of its dataflow, as one message: the whole of it each
+/// time, so that a node that joins late needs only the last.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+struct Orders {
+    /// The dataflow the orders are for (dora's id; `None` in process).
+    dataflow: Option<String>,
+    /// The region profile to use, when the operator switched it.
+    profile: Option<String>,
+    /// Whether to end.
+    end: bool,
 }
 
 type ControlService = iceoryx2::service::port_factory::request_response::PortFactory<ipc::Service, [u8], (), [u8], ()>;
@@ -300,6 +446,45 @@ fn status_service(node: &Node<ipc::Service>, cell: &str) -> Result<StatusService
         .map_err(|e| ipc(cell, "status service")(&e))
 }
 
+/// The orders service of `cell`, with the same settings at both ends (a node may create it before
+/// its executive starts).
+/// Where a cell's nodes meet its executive: the dataflow under dora, the cell in process.
+pub fn plane_of(cell: &str, dataflow: Option<&str>) -> String {
+    match dataflow {
+        Some(id) => format!("dataflow-{id}"),
+        None => cell.to_string(),
+    }
+}
+
+fn orders_service(node: &Node<ipc::Service>, plane: &str) -> Result<StatusService, ControlError> {
+    let cell = plane;
+    node.service_builder(&service_name(plane, "orders")?)
+        .publish_subscribe::<[u8]>()
+        .max_publishers(1)
+        .max_subscribers(64)
+        .max_nodes(128)
+        .history_size(1)
+        .subscriber_max_buffer_size(2)
+        .open_or_create()
+        .map_err(|e| ipc(cell, "orders service")(&e))
+}
+
+/// The stage-report service of `cell`: a publisher per node.
+fn stages_service(node: &Node<ipc::Service>, plane: &str) -> Result<StatusService, ControlError> {
+    let cell = plane;
+    node.service_builder(&service_name(plane, "stages")?)
+        .publish_subscribe::<[u8]>()
+        .max_publishers(64)
+        .max_subscribers(8)
+        .max_nodes(128)
+        .subscriber_max_buffer_size(4)
+        .open_or_create()
+        .map_err(|e| ipc(cell, "stages service")(&e))
+}
+
+/// The largest stage report, bytes.
+const MAX_REPORT: usize = 1024;
+
 /// The event service `name` of `cell` (the wake-ups either way).
 fn event_service(
     node: &Node<ipc::Service>,
@@ -317,11 +502,13 @@ struct ServerPorts {
     requested: iceoryx2::port::listener::Listener<ipc::Service>,
     answered: iceoryx2::port::notifier::Notifier<ipc::Service>,
     status: iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>,
+    orders: iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>,
+    orders_failing: std::cell::Cell<bool>,
 }
 
 impl ServerPorts {
-    fn open(cell: &str) -> Result<Self, ControlError> {
-        let node = NodeBuilder::new().create::<ipc::Service>().map_err(|e| ipc(cell, "node")(&e))?;
+    fn open(cell: &str, plane: &str) -> Result<Self, ControlError> {
+        let node = iceoryx2_node(cell)?;
         let control = control_service(&node, cell, true)?;
         let server = control.server_builder().initial_max_slice_len(MAX_MESSAGE).create().map_err(|e| match e {
             iceoryx2::service::port_factory::server::ServerCreateError::ExceedsMaxSupportedServers => {
@@ -338,12 +525,43 @@ impl ServerPorts {
             .initial_max_slice_len(MAX_MESSAGE)
             .create()
             .map_err(|e| ipc(cell, "status publisher")(&e))?;
-        Ok(Self { cell: cell.into(), _node: node, server, requested, answered, status })
+        let orders = orders_service(&node, plane)?
+            .publisher_builder()
+            .initial_max_slice_len(MAX_MESSAGE)
+            .create()
+            .map_err(|e| ipc(cell, "orders publisher")(&e))?;
+        let orders_failing = std::cell::Cell::new(false);
+        Ok(Self { cell: cell.into(), _node: node, server, requested, answered, status, orders, orders_failing })
     }
 
-    fn serve(self, latest: &Mutex<CellStatus>, to_executive: &mpsc::SyncSender<PendingRequest>, stop: &AtomicBool) {
+    /// Publishes the orders when they changed since `sent`; hands the last ones to nodes that
+    /// subscribed since.
+    fn publish_orders(&self, orders: &Mutex<Orders>, sent: &mut Option<Orders>) {
+        let now = orders.lock().map(|o| o.clone()).unwrap_or_default();
+        if sent.as_ref() != Some(&now) {
+            let bytes = serde_json::to_vec(&now).expect("orders serialise");
+            let published = match self.orders.loan_slice_uninit(bytes.len()) {
+                Ok(sample) => sample.write_from_slice(&bytes).send().map(|_| ()).map_err(|e| format!("{e:?}")),
+                Err(e) => Err(format!("{e:?}")),
+            };
+            match published {
+                Ok(()) => *sent = Some(now),
+                // Tried again every wake-up; said once.
+                Err(e) if !self.orders_failing.replace(true) => {
+                    eprintln!("control {}: the nodes cannot be told their orders yet: {e}", self.cell)
+                }
+                Err(_) => {}
+            }
+        }
+        let _ = self.orders.update_connections();
+    }
+
+    fn serve(self, shared: &Shared, to_executive: &mpsc::SyncSender<PendingRequest>, stop: &AtomicBool) {
+        let (latest, orders) = (&*shared.latest, &*shared.orders);
         let mut published: Option<(CellStatus, Instant)> = None;
+        let mut sent_orders = None;
         while !stop.load(Ordering::Relaxed) {
+            self.publish_orders(orders, &mut sent_orders);
             if let Err(e) = self.requested.timed_wait(|_| {}, IDLE_WAKE) {
                 eprintln!("control {}: waiting for requests: {e:?}", self.cell);
                 std::thread::sleep(IDLE_WAKE);
@@ -357,8 +575,16 @@ impl ServerPorts {
                         break;
                     }
                 };
-                let reply = self.handle(active.payload(), latest, to_executive);
-                let bytes = serde_json::to_vec(&reply).expect("a reply serialises");
+                let reply = self.handle(active.payload(), shared, to_executive);
+                // The orders a command gave go out before its answer: a client told `ok` may
+                // count on the nodes having been told.
+                self.publish_orders(orders, &mut sent_orders);
+                let mut bytes = serde_json::to_vec(&reply).expect("a reply serialises");
+                if bytes.len() > MAX_MESSAGE {
+                    let message =
+                        format!("the reply ({} bytes) exceeds the control plane's {MAX_MESSAGE}", bytes.len());
+                    bytes = serde_json::to_vec(&Reply::new(false, message, reply.status)).expect("a reply serialises");
+                }
                 let sent = active
                     .loan_slice_uninit(bytes.len())
                     .map(|r| r.write_from_slice(&bytes))
@@ -384,48 +610,149 @@ impl ServerPorts {
         }
     }
 
-    fn handle(
-        &self,
-        payload: &[u8],
-        latest: &Mutex<CellStatus>,
-        to_executive: &mpsc::SyncSender<PendingRequest>,
-    ) -> Reply {
-        let status = || latest.lock().map(|s| s.clone()).unwrap_or_default();
+    fn handle(&self, payload: &[u8], shared: &Shared, to_executive: &mpsc::SyncSender<PendingRequest>) -> Reply {
+        let status = || shared.latest.lock().map(|s| s.clone()).unwrap_or_default();
         let request: Request = match serde_json::from_slice(payload) {
             Ok(r) => r,
-            Err(e) => return Reply { ok: false, message: format!("malformed request: {e}"), status: status() },
+            Err(e) => return Reply::new(false, format!("malformed request: {e}"), status()),
         };
-        if request == Request::Status {
-            return Reply { ok: true, message: String::new(), status: status() };
+        match request {
+            Request::Status => return Reply::new(true, "", status()),
+            Request::Tree => {
+                let tree = shared.tree.lock().map(|t| t.clone()).unwrap_or_default();
+                return Reply { tree: Some(tree), ..Reply::new(true, "", status()) };
+            }
+            _ => {}
         }
         let (answer, answered) = mpsc::sync_channel(1);
         let state = Arc::new(AtomicU8::new(HANDED));
         if to_executive.try_send(PendingRequest { request, answer, state: state.clone() }).is_err() {
-            return Reply {
-                ok: false,
-                message: "the executive has too many requests waiting".into(),
-                status: status(),
-            };
+            return Reply::new(false, "the executive has too many requests waiting", status());
         }
         if let Ok(reply) = answered.recv_timeout(EXECUTIVE_ANSWER) {
             return reply;
         }
         if state.compare_exchange(HANDED, GIVEN_UP, Ordering::AcqRel, Ordering::Acquire).is_ok() {
-            return Reply {
-                ok: false,
-                message: format!(
-                    "the executive did not take the request within {} s (is the dataflow ticking?); nothing was done",
-                    EXECUTIVE_ANSWER.as_secs()
-                ),
-                status: status(),
-            };
+            let message = format!(
+                "the executive did not take the request within {} s (is the dataflow ticking?); nothing was done",
+                EXECUTIVE_ANSWER.as_secs()
+            );
+            return Reply::new(false, message, status());
         }
         // Taken just now: the executive answers at the tick that carries it out.
-        answered.recv_timeout(EXECUTIVE_ANSWER).unwrap_or_else(|_| Reply {
-            ok: false,
-            message: "the executive took the request but did not answer".into(),
-            status: status(),
+        answered
+            .recv_timeout(EXECUTIVE_ANSWER)
+            .unwrap_or_else(|_| Reply::new(false, "the executive took the request but did not answer", status()))
+    }
+}
+
+/// A node's end of the orders: what its cell's executive tells the nodes of its dataflow.
+pub struct NodePlane {
+    plane: String,
+    dataflow: Option<String>,
+    _node: Node<ipc::Service>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
+    reports: iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>,
+    followed: Orders,
+}
+
+impl NodePlane {
+    /// Listens to the orders of the executive of `dataflow` (dora's id), or in process (`None`)
+    /// of the cell `cell`; works before the executive starts.
+    pub fn open(cell: &str, dataflow: Option<&str>) -> Result<Self, ControlError> {
+        let plane = plane_of(cell, dataflow);
+        check_cell_name(&plane)?;
+        let node = iceoryx2_node(&plane)?;
+        let subscriber =
+            orders_service(&node, &plane)?.subscriber_builder().create().map_err(|e| ipc(&plane, "subscriber")(&e))?;
+        let reports = stages_service(&node, &plane)?
+            .publisher_builder()
+            .initial_max_slice_len(MAX_REPORT)
+            .create()
+            .map_err(|e| ipc(&plane, "stage publisher")(&e))?;
+        Ok(Self {
+            plane,
+            dataflow: dataflow.map(str::to_string),
+            _node: node,
+            subscriber,
+            reports,
+            followed: Orders::default(),
         })
+    }
+}
+
+impl CellPlane for NodePlane {
+    fn report(&mut self, report: &StageReport) {
+        let bytes = serde_json::to_vec(report).expect("a report serialises");
+        if bytes.len() > MAX_REPORT {
+            return;
+        }
+        if let Ok(sample) = self.reports.loan_slice_uninit(bytes.len()) {
+            // A report nobody reads is no error.
+            let _ = sample.write_from_slice(&bytes).send();
+        }
+    }
+
+    fn poll(&mut self) -> Vec<CellOrder> {
+        let mut given = Vec::new();
+        loop {
+            let sample = match self.subscriber.receive() {
+                Ok(Some(s)) => s,
+                Ok(None) => break,
+                Err(e) => {
+                    eprintln!("warning: orders on `{}`: {e:?}", self.plane);
+                    break;
+                }
+            };
+            let orders: Orders = match serde_json::from_slice(sample.payload()) {
+                Ok(o) => o,
+                Err(e) => {
+                    eprintln!("warning: orders on `{}`: malformed: {e}", self.plane);
+                    continue;
+                }
+            };
+            if orders.dataflow != self.dataflow {
+                continue;
+            }
+            if let Some(p) = orders.profile.as_ref().filter(|p| self.followed.profile.as_ref() != Some(p)) {
+                given.push(CellOrder::SwitchProfile(p.into()));
+            }
+            if orders.end && !self.followed.end {
+                given.push(CellOrder::End);
+            }
+            self.followed = orders;
+        }
+        given
+    }
+}
+
+/// A watcher of the reports of a cell's stages ([`StageReport`], each node's every second).
+pub struct StageWatch {
+    cell: String,
+    _node: Node<ipc::Service>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
+}
+
+impl StageWatch {
+    /// Subscribes to the stage reports on `plane` (a running cell's [`CellStatus::plane`]).
+    pub fn open(plane: &str) -> Result<Self, ControlError> {
+        check_cell_name(plane)?;
+        let node = iceoryx2_node(plane)?;
+        let subscriber =
+            stages_service(&node, plane)?.subscriber_builder().create().map_err(|e| ipc(plane, "subscriber")(&e))?;
+        Ok(Self { cell: plane.into(), _node: node, subscriber })
+    }
+
+    /// The reports that came since the last call (never blocks); one that is not a report is
+    /// skipped.
+    pub fn drain(&self) -> Result<Vec<StageReport>, ControlError> {
+        let mut reports = Vec::new();
+        while let Some(sample) = self.subscriber.receive().map_err(|e| ipc(&self.cell, "receive")(&e))? {
+            if let Ok(r) = serde_json::from_slice(sample.payload()) {
+                reports.push(r);
+            }
+        }
+        Ok(reports)
     }
 }
 
@@ -442,7 +769,7 @@ impl ControlClient {
     /// Attaches to the running cell `cell`; [`ControlError::NoCell`] when none runs.
     pub fn connect(cell: &str) -> Result<Self, ControlError> {
         check_cell_name(cell)?;
-        let node = NodeBuilder::new().create::<ipc::Service>().map_err(|e| ipc(cell, "node")(&e))?;
+        let node = iceoryx2_node(cell)?;
         let control = control_service(&node, cell, false)?;
         let client = control
             .client_builder()
@@ -496,11 +823,23 @@ impl StatusWatch {
     /// Subscribes to the status of the running cell `cell`; [`ControlError::NoCell`] when none runs.
     pub fn open(cell: &str) -> Result<Self, ControlError> {
         check_cell_name(cell)?;
-        let node = NodeBuilder::new().create::<ipc::Service>().map_err(|e| ipc(cell, "node")(&e))?;
+        let node = iceoryx2_node(cell)?;
         control_service(&node, cell, false)?; // the cell runs: its control service is there
         let subscriber =
             status_service(&node, cell)?.subscriber_builder().create().map_err(|e| ipc(cell, "subscriber")(&e))?;
         Ok(Self { cell: cell.into(), _node: node, subscriber })
+    }
+
+    /// The latest status published since the last call, if any (never blocks).
+    pub fn latest(&self) -> Result<Option<CellStatus>, ControlError> {
+        let mut latest = None;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| ipc(&self.cell, "receive")(&e))? {
+            latest = Some(
+                serde_json::from_slice(sample.payload())
+                    .map_err(|e| ControlError::Malformed { cell: self.cell.clone(), reason: e.to_string() })?,
+            );
+        }
+        Ok(latest)
     }
 
     /// The next status published, waiting up to `timeout` ([`ControlError::NoAnswer`] after
@@ -533,7 +872,7 @@ mod tests {
     fn bad_names_are_refused_before_any_service_is_made() {
         for bad in ["", "a/b", "with space", &"x".repeat(65)] {
             assert!(matches!(ControlClient::connect(bad), Err(ControlError::BadName(_))), "{bad:?}");
-            assert!(matches!(ControlServer::start(bad), Err(ControlError::BadName(_))), "{bad:?}");
+            assert!(matches!(ControlServer::start(bad, None), Err(ControlError::BadName(_))), "{bad:?}");
         }
     }
 
@@ -547,15 +886,15 @@ mod tests {
     #[test]
     fn a_second_server_for_one_cell_is_refused() {
         let cell = unique("taken");
-        let _first = ControlServer::start(&cell).unwrap();
-        let e = ControlServer::start(&cell).err().expect("one executive per cell");
+        let _first = ControlServer::start(&cell, None).unwrap();
+        let e = ControlServer::start(&cell, None).err().expect("one executive per cell");
         assert!(matches!(e, ControlError::Taken(_)), "{e}");
     }
 
     #[test]
     fn status_is_answered_from_the_latest_snapshot_and_commands_by_the_executive() {
         let cell = unique("roundtrip");
-        let server = ControlServer::start(&cell).unwrap();
+        let server = ControlServer::start(&cell, None).unwrap();
         server.set_status(CellStatus {
             phase: "running".into(),
             active: vec!["Lift".into()],
@@ -576,7 +915,7 @@ mod tests {
                 if let Some(p) = server.take_requests().into_iter().next() {
                     assert_eq!(p.request, Request::Pause);
                     let status = CellStatus { cell: name, phase: "paused".into(), ..Default::default() };
-                    p.answer(Reply { ok: true, message: "paused".into(), status });
+                    p.answer(Reply::new(true, "paused", status));
                     return server;
                 }
                 assert!(start.elapsed() < Duration::from_secs(5), "no request reached the executive");
@@ -607,6 +946,48 @@ mod tests {
         assert!(
             matches!(watch.next(STATUS_HEARTBEAT * 2), Err(ControlError::NoAnswer { .. })),
             "a stopped cell is silent"
+        );
+    }
+
+    /// Polls `watch` until it gives orders or `within` passes.
+    fn orders_within(watch: &mut NodePlane, within: Duration) -> Vec<CellOrder> {
+        let start = Instant::now();
+        loop {
+            let given = watch.poll();
+            if !given.is_empty() || start.elapsed() > within {
+                return given;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    #[test]
+    fn nodes_follow_the_orders_of_their_own_dataflow_and_a_late_node_gets_the_last_ones() {
+        let cell = unique("orders");
+        let mut early = NodePlane::open(&cell, Some("flow-a")).unwrap();
+        let mut stranger = NodePlane::open(&cell, Some("flow-b")).unwrap();
+        let server = ControlServer::start(&cell, Some("flow-a")).unwrap();
+        assert!(orders_within(&mut early, Duration::from_millis(300)).is_empty(), "nothing ordered yet");
+
+        server.order_profile("/cell/config/regions/waistband.yaml");
+        let given = orders_within(&mut early, Duration::from_secs(5));
+        assert_eq!(given, [CellOrder::SwitchProfile("/cell/config/regions/waistband.yaml".into())]);
+
+        // A node that joins after the order (restarted by dora) gets it all the same.
+        let mut late = NodePlane::open(&cell, Some("flow-a")).unwrap();
+        let given = orders_within(&mut late, Duration::from_secs(5));
+        assert_eq!(given, [CellOrder::SwitchProfile("/cell/config/regions/waistband.yaml".into())]);
+
+        server.order_end();
+        assert_eq!(
+            orders_within(&mut early, Duration::from_secs(5)),
+            [CellOrder::End],
+            "the profile is not given twice"
+        );
+        assert_eq!(orders_within(&mut late, Duration::from_secs(5)), [CellOrder::End]);
+        assert!(
+            orders_within(&mut stranger, Duration::from_millis(300)).is_empty(),
+            "a node of another dataflow under the same cell name follows none of it"
         );
     }
 }

@@ -5,7 +5,7 @@
 //! | floor | modules | what |
 //! |---|---|---|
 //! | 0 | [`runtime`] | what a node is ([`runtime::Stage`], [`runtime::Node`]), sending, the loop under dora |
-//! | 1 | [`message`], [`args`], [`join`], [`link`], [`arm`], [`recording`], [`latency`], [`dataflow`], [`lockstep`], [`control`] | every port's encode/decode, shared arguments, frame joins, device links, the arm's command path, MCAP, dataflow files, the lockstep runner (it runs whatever stages it is given), and the control plane on iceoryx2 (requests to a running executive, its status) |
+//! | 1 | [`message`], [`args`], [`join`], [`link`], [`arm`], [`recording`], [`latency`], [`dataflow`], [`lockstep`], [`control`] | every port's encode/decode, shared arguments, frame joins, device links, the arm's command path, MCAP, dataflow files, the lockstep runner (it runs whatever stages it is given), and the control plane on iceoryx2 (requests to a running executive, its status, its orders to the other nodes) |
 //! | 2 | [`node`] | one file per node: its stage, arguments and declaration |
 //! | 3 | [`registry`] | the list of nodes and the ways to build one |
 //! | 4 | [`cellrun`] | the simulated cell's dataflow in lockstep: its verdicts and transcript |

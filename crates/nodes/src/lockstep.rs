@@ -91,6 +91,12 @@ impl Lockstep {
         Ok(Self { ids, stages, routes, timers, now_ms: 0, queue: VecDeque::new() })
     }
 
+    /// Every node's id and stage (`None`: left out), in file order: to hand the stages what
+    /// comes from outside the dataflow (the cell's orders) between steps.
+    pub fn stages_mut(&mut self) -> impl Iterator<Item = (&str, Option<&mut (dyn Stage + 'static)>)> + '_ {
+        self.ids.iter().map(String::as_str).zip(self.stages.iter_mut().map(|s| s.as_deref_mut()))
+    }
+
     /// The simulated time.
     pub fn now(&self) -> Duration {
         Duration::from_millis(self.now_ms)

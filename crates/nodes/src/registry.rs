@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use dora_node_api::DoraNode;
 
+use crate::control::{NodePlane, DEFAULT_CELL};
 use crate::dataflow::{gives_flag, Dataflow, NodeSpec};
 use crate::runtime::{run_stage, BuildContext, Launch, NodeDecl, Stage};
 
@@ -126,11 +127,28 @@ pub fn stage(name: &str, args: &[&str]) -> eyre::Result<Box<dyn Stage>> {
 /// Builds node `decl` from parsed arguments and runs it in the dataflow that started this process.
 pub fn run_under_dora(decl: &NodeDecl, matches: &clap::ArgMatches) -> eyre::Result<()> {
     // Every file is read and checked before the node joins the dataflow.
-    let launch = decl.build(matches, &BuildContext::dora())?;
+    let ctx = BuildContext::dora();
+    let launch = decl.build(matches, &ctx)?;
     let (node, events) = DoraNode::init_from_env().map_err(|e| eyre::eyre!("cannot join the dataflow: {e}"))?;
     match launch {
-        Launch::Stage(stage) => run_stage(stage, node, events),
+        Launch::Stage(stage) => {
+            let plane = cell_plane(&ctx).map(|o| Box::new(o) as Box<dyn crate::runtime::CellPlane>);
+            run_stage(stage, node, events, plane)
+        }
         Launch::Own(run) => run(node, events),
+    }
+}
+
+/// The control plane of the cell a node under dora belongs to (`GARMENTFLOW_CELL`, else
+/// `cell`); a node that cannot reach it says so and runs without it.
+fn cell_plane(ctx: &BuildContext) -> Option<NodePlane> {
+    let cell = std::env::var("GARMENTFLOW_CELL").unwrap_or_else(|_| DEFAULT_CELL.to_string());
+    match NodePlane::open(&cell, ctx.dataflow.as_deref()) {
+        Ok(watch) => Some(watch),
+        Err(e) => {
+            eprintln!("warning: no control plane for this node: {e}");
+            None
+        }
     }
 }
 

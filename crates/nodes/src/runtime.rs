@@ -11,6 +11,7 @@ use dora_node_api::metadata::{FRAMING, FRAMING_ARROW_IPC};
 use dora_node_api::{
     DataSample, DoraArray, DoraNode, Event, EventStream, IntoArrow, MetadataParameters, Parameter, SampleAllocator,
 };
+use garmentflow_config::RegionProfile;
 
 /// A node's behaviour: one input in, outputs into the outbox.
 pub trait Stage {
@@ -33,6 +34,133 @@ pub trait Stage {
     /// Called once when the dataflow stops, before the node exits (the executive halts its tree,
     /// the robot stops the arm); what it queues is still sent.
     fn on_stop(&mut self, _out: &mut Outbox) {}
+
+    /// Takes the cell's new region profile (`garmentflow cell profile FILE`) for the next input.
+    /// Returns whether the stage reads a profile at all; a stage that cannot use the profile
+    /// returns an error and keeps the one it had.
+    fn switch_profile(&mut self, _profile: &RegionProfile) -> eyre::Result<bool> {
+        Ok(false)
+    }
+}
+
+/// What the cell's operator orders every node of the running dataflow to do (sent over the
+/// control plane; see `control::NodePlane`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum CellOrder {
+    /// Switch to this region profile (an absolute path, checked by the executive) from the next
+    /// input on.
+    SwitchProfile(PathBuf),
+    /// End: the task was stopped (`garmentflow cell stop`); the node finishes what it holds,
+    /// stops as at a dataflow stop, and exits, so that the dataflow ends once all have.
+    End,
+}
+
+/// A node's link to its cell's control plane under dora: the orders it hears, the reports it
+/// gives.
+pub trait CellPlane {
+    /// The orders given since the last call, oldest first (never blocks).
+    fn poll(&mut self) -> Vec<CellOrder>;
+    /// Publishes how the stage did over the last period (what `garmentflow monitor` shows).
+    fn report(&mut self, report: &StageReport);
+}
+
+/// How a stage did over one report period: its rate and how long it took per input.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct StageReport {
+    /// The node's id in the dataflow.
+    pub node: String,
+    /// The period, seconds.
+    pub period_s: f64,
+    /// Inputs handled in it.
+    pub inputs: u64,
+    /// Outputs sent in it.
+    pub outputs: u64,
+    /// Inputs whose handling failed (logged and dropped).
+    pub errors: u64,
+    /// Mean handling time per input, milliseconds (0 when none came).
+    pub mean_ms: f64,
+    /// Longest handling time, milliseconds.
+    pub max_ms: f64,
+    /// Why the node did not take the last profile it was ordered to (it runs on its old one).
+    #[serde(default)]
+    pub profile_error: Option<String>,
+}
+
+/// How often a node reports to its cell.
+pub const REPORT_PERIOD: Duration = Duration::from_secs(1);
+
+/// A [`StageReport`] being counted.
+struct ReportWindow {
+    since: std::time::Instant,
+    inputs: u64,
+    outputs: u64,
+    errors: u64,
+    busy: Duration,
+    longest: Duration,
+}
+
+impl ReportWindow {
+    fn new() -> Self {
+        Self {
+            since: std::time::Instant::now(),
+            inputs: 0,
+            outputs: 0,
+            errors: 0,
+            busy: Duration::ZERO,
+            longest: Duration::ZERO,
+        }
+    }
+
+    fn count(&mut self, took: Duration, outputs: usize, failed: bool) {
+        self.inputs += 1;
+        self.outputs += outputs as u64;
+        self.errors += u64::from(failed);
+        self.busy += took;
+        self.longest = self.longest.max(took);
+    }
+
+    /// The report once the period is over (and a fresh window), else nothing.
+    fn due(&mut self, node: &str, profile_error: &Option<String>) -> Option<StageReport> {
+        let period = self.since.elapsed();
+        if period < REPORT_PERIOD {
+            return None;
+        }
+        let ms = |d: Duration| d.as_secs_f64() * 1e3;
+        let report = StageReport {
+            node: node.to_string(),
+            period_s: period.as_secs_f64(),
+            inputs: self.inputs,
+            outputs: self.outputs,
+            errors: self.errors,
+            mean_ms: if self.inputs == 0 { 0.0 } else { ms(self.busy) / self.inputs as f64 },
+            max_ms: ms(self.longest),
+            profile_error: profile_error.clone(),
+        };
+        *self = Self::new();
+        Some(report)
+    }
+}
+
+/// How long a node ordered to end still handles the inputs that reach it (the executive's last
+/// commands and status, sent just before the order) before it stops and exits.
+pub const END_DRAIN: Duration = Duration::from_millis(300);
+
+/// Carries out an order to switch to the profile at `path` on `stage`, logging what it did as
+/// `node`; the error when the stage cannot use it (it keeps the profile it had).
+pub fn apply_profile(node: &str, stage: &mut dyn Stage, path: &Path) -> Result<(), String> {
+    let switched = RegionProfile::from_file(path).map_err(eyre::Report::from).and_then(|p| stage.switch_profile(&p));
+    match switched {
+        Ok(true) => {
+            eprintln!("{node}: region profile now {}", path.display());
+            Ok(())
+        }
+        Ok(false) => Ok(()),
+        Err(e) => {
+            let e = format!("keeping its region profile, {} cannot be used: {e:#}", path.display());
+            eprintln!("warning: {node}: {e}");
+            Err(e)
+        }
+    }
 }
 
 /// A payload to send.
@@ -288,17 +416,19 @@ pub struct BuildContext {
     /// Whether the node runs as its own process under dora (it may log a line per frame then);
     /// false in process, where many nodes share one log.
     pub under_dora: bool,
+    /// The id of the dataflow the node was started in (dora's uuid), when under dora.
+    pub dataflow: Option<String>,
 }
 
 impl BuildContext {
     /// A node started by dora in the current directory.
     pub fn dora() -> Self {
-        Self { dir: PathBuf::from("."), under_dora: true }
+        Self { dir: PathBuf::from("."), under_dora: true, dataflow: dataflow_id_from_env() }
     }
 
     /// A node run in process for a dataflow in `dir`.
     pub fn in_process(dir: &Path) -> Self {
-        Self { dir: dir.to_path_buf(), under_dora: false }
+        Self { dir: dir.to_path_buf(), under_dora: false, dataflow: None }
     }
 
     /// `path`, taken from the dataflow's folder when relative.
@@ -309,6 +439,19 @@ impl BuildContext {
             path.to_path_buf()
         }
     }
+}
+
+/// The dataflow id in the node configuration dora hands a node it starts (`DORA_NODE_CONFIG`),
+/// read before the node joins, so that a node can be built knowing its dataflow.
+fn dataflow_id_from_env() -> Option<String> {
+    let raw = std::env::var("DORA_NODE_CONFIG").ok()?;
+    let id = serde_yaml::from_str::<serde_yaml::Value>(&raw)
+        .ok()
+        .and_then(|config| Some(config.get("dataflow_id")?.as_str()?.to_string()));
+    if id.is_none() {
+        eprintln!("warning: DORA_NODE_CONFIG names no dataflow_id: this node cannot meet its executive's orders");
+    }
+    id
 }
 
 /// A node this binary provides, declared in the node's own file: its name, its ports, its
@@ -410,28 +553,82 @@ fn check_of<N: Node>(matches: &clap::ArgMatches, ctx: &BuildContext) -> eyre::Re
 /// in place (to compare the two; `garmentflow latency` measures them).
 pub const COPY_FRAMES: &str = "GARMENTFLOW_COPY_FRAMES";
 
-/// Runs `stage` on the node's events until the dataflow stops, sending whatever it produces.
-pub fn run_stage(mut stage: Box<dyn Stage>, mut node: DoraNode, mut events: EventStream) -> eyre::Result<()> {
+/// How often a node that waits for its next input looks for its cell's orders.
+const ORDERS_POLL: Duration = Duration::from_millis(100);
+
+/// Runs `stage` on the node's events until the dataflow stops (or its cell's `plane` ends it),
+/// sending whatever it produces and reporting to the plane how it does.
+pub fn run_stage(
+    mut stage: Box<dyn Stage>,
+    mut node: DoraNode,
+    mut events: EventStream,
+    mut plane: Option<Box<dyn CellPlane>>,
+) -> eyre::Result<()> {
     let mut out = match std::env::var(COPY_FRAMES).as_deref() {
         Ok("1") => Outbox::default(),
         _ => Outbox::writing_into(node.sample_allocator()),
     };
     let mut stopping = false;
+    // Set when the cell ordered the node to end: it exits at this instant.
+    let mut ending: Option<std::time::Instant> = None;
+    let mut window = ReportWindow::new();
+    let mut profile_error = None;
+    let id = node.id().to_string();
     loop {
+        if let (Some(plane), Some(report)) = (plane.as_mut(), window.due(&id, &profile_error)) {
+            plane.report(&report);
+        }
+        for order in plane.as_mut().map(|o| o.poll()).unwrap_or_default() {
+            match order {
+                CellOrder::SwitchProfile(path) => profile_error = apply_profile(&id, stage.as_mut(), &path).err(),
+                CellOrder::End => {
+                    ending.get_or_insert_with(|| std::time::Instant::now() + END_DRAIN);
+                }
+            }
+        }
+        if let Some(at) = ending {
+            if std::time::Instant::now() >= at {
+                eprintln!("{}: ended by the cell's stop (garmentflow cell stop)", node.id());
+                if !stopping {
+                    stage.on_stop(&mut out);
+                }
+                for item in out.drain_outgoing() {
+                    if let Err(e) = send_outgoing(&mut node, item) {
+                        eprintln!("warning: {} while ending: {e:#}", node.id());
+                    }
+                }
+                break;
+            }
+        }
         // A stop can arrive before inputs already queued: keep handling them until the stream
-        // ends, with a deadline in case it does not.
-        let event = if stopping { events.recv_timeout(Duration::from_secs(5)) } else { events.recv() };
+        // ends, with a deadline in case it does not. A node that hears orders wakes to look.
+        let event = if stopping {
+            events.recv_timeout(Duration::from_secs(5))
+        } else if plane.is_some() {
+            match events.recv_timeout(ORDERS_POLL) {
+                // dora reports a wait that timed out as an error event.
+                Some(Event::Error(e)) if e.starts_with("Timeout event stream error") => continue,
+                other => other,
+            }
+        } else {
+            events.recv()
+        };
         let Some(event) = event else { break };
         match event {
             Event::Input { id, metadata, data } => {
-                if let Err(e) = stage.on_input(id.as_str(), &metadata.parameters, &data, &mut out) {
+                let started = std::time::Instant::now();
+                let handled = stage.on_input(id.as_str(), &metadata.parameters, &data, &mut out);
+                if let Err(e) = &handled {
                     eprintln!("warning: {} input `{id}`: {e:#}", node.id());
                 }
+                let mut sent = 0;
                 for item in out.drain_outgoing() {
                     send_outgoing(&mut node, item)?;
+                    sent += 1;
                 }
+                window.count(started.elapsed(), sent, handled.is_err());
                 if stage.finished() {
-                    linger(&mut events);
+                    linger_or_end(&mut events, plane.as_deref_mut());
                     break;
                 }
             }
@@ -447,7 +644,7 @@ pub fn run_stage(mut stage: Box<dyn Stage>, mut node: DoraNode, mut events: Even
             }
             Event::Stop(_) => {}
             _ if stage.finished() => {
-                linger(&mut events);
+                linger_or_end(&mut events, plane.as_deref_mut());
                 break;
             }
             Event::InputClosed { .. } | Event::InputRecovered { .. } | Event::NodeRestarted { .. } => {}
@@ -465,6 +662,20 @@ pub fn run_stage(mut stage: Box<dyn Stage>, mut node: DoraNode, mut events: Even
 pub fn linger(events: &mut EventStream) {
     loop {
         match events.recv() {
+            Some(Event::Stop(_)) | None => return,
+            Some(_) => {}
+        }
+    }
+}
+
+/// [`linger`], but a node that hears its cell's orders ends when ordered to.
+fn linger_or_end(events: &mut EventStream, plane: Option<&mut (dyn CellPlane + 'static)>) {
+    let Some(plane) = plane else { return linger(events) };
+    loop {
+        if plane.poll().contains(&CellOrder::End) {
+            return;
+        }
+        match events.recv_timeout(ORDERS_POLL) {
             Some(Event::Stop(_)) | None => return,
             Some(_) => {}
         }

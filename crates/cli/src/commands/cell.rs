@@ -24,7 +24,7 @@ pub struct CellArgs {
     timeout_ms: u64,
 }
 
-#[derive(Subcommand, Clone, Copy)]
+#[derive(Subcommand, Clone)]
 enum CellAction {
     /// Where the task stands: phase, running leaves, attempt, last failure.
     Status,
@@ -32,11 +32,20 @@ enum CellAction {
     Pause,
     /// Go on after a pause; the motion under way is planned anew from the measured joints.
     Resume,
-    /// End the task: the tree halted, the arm stopped, the gripper left as it is (`dora stop`
-    /// then ends the dataflow).
+    /// End the task: the tree halted, the arm stopped, the gripper left as it is; then every
+    /// garmentflow node of the dataflow ends (a node of another program, such as a RealSense
+    /// camera, ends with `dora stop`).
     Stop,
     /// Fail the attempt under way so that the tree starts its next one.
     Retry,
+    /// Switch the region profile: the segmenter, clusterer, surface-variation and pose nodes use
+    /// it from their next frame on, without a restart (a grasp already found is dropped).
+    Profile {
+        /// The profile (config/regions/<region>.yaml), relative to this directory.
+        file: std::path::PathBuf,
+    },
+    /// The behaviour tree the cell runs, one node per line, its running leaves marked `>`.
+    Tree,
     /// Print the status each time it changes (one JSON line each with `--json`) until the task
     /// ends, or the cell goes silent.
     Watch,
@@ -44,16 +53,25 @@ enum CellAction {
 
 /// Runs `garmentflow cell`; exit 1 when the cell cannot be reached, 2 when it refused.
 pub fn run(args: &CellArgs) -> ExitCode {
-    let request = match args.action {
+    let request = match &args.action {
         CellAction::Watch => return watch(args),
         CellAction::Status => Request::Status,
         CellAction::Pause => Request::Pause,
         CellAction::Resume => Request::Resume,
         CellAction::Stop => Request::Stop,
         CellAction::Retry => Request::Retry,
+        CellAction::Tree => Request::Tree,
+        // The cell reads the file where it runs: send it the absolute path.
+        CellAction::Profile { file } => match std::fs::canonicalize(file) {
+            Ok(path) => Request::Profile { path: path.display().to_string() },
+            Err(e) => {
+                eprintln!("error: {}: {e}", file.display());
+                return ExitCode::from(1);
+            }
+        },
     };
     let reply = ControlClient::connect(&args.cell)
-        .and_then(|client| client.request(request, Duration::from_millis(args.timeout_ms)));
+        .and_then(|client| client.request(request.clone(), Duration::from_millis(args.timeout_ms)));
     let reply = match reply {
         Ok(r) => r,
         Err(e) => {
@@ -66,6 +84,11 @@ pub fn run(args: &CellArgs) -> ExitCode {
     } else {
         if !reply.message.is_empty() {
             println!("{}", reply.message);
+        }
+        for node in reply.tree.iter().flatten() {
+            let mark = if node.is_running(&reply.status) { '>' } else { ' ' };
+            let kind = if node.id == node.name { String::new() } else { format!(" ({})", node.id) };
+            println!("{mark} {}{}{kind}", "  ".repeat(node.depth), node.name);
         }
         println!("{}", reply.status.line());
     }
@@ -99,7 +122,8 @@ fn watch(args: &CellArgs) -> ExitCode {
                 return ExitCode::from(1);
             }
         };
-        if last.as_ref() != Some(&status) {
+        // A line per change of what the line says (the joints move on every tick).
+        if last.as_ref() != Some(&status.line()) {
             if args.json {
                 println!("{}", serde_json::to_string(&status).expect("a status serialises"));
             } else {
@@ -109,6 +133,6 @@ fn watch(args: &CellArgs) -> ExitCode {
         if matches!(status.phase.as_str(), "succeeded" | "failed" | "halted") {
             return ExitCode::SUCCESS;
         }
-        last = Some(status);
+        last = Some(status.line());
     }
 }

@@ -6,6 +6,7 @@ pub mod eval;
 pub mod grasp;
 pub mod label;
 pub mod latency;
+pub mod monitor;
 pub mod node;
 pub mod peer;
 pub mod recording;

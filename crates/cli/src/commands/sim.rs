@@ -87,6 +87,10 @@ enum SimCommand {
         /// (`garmentflow cell status --cell NAME` from another terminal).
         #[arg(long)]
         cell: Option<String>,
+        /// Write the tree's every transition to this BehaviorTree.CPP SQLite log (`.db3`, a
+        /// session per run) and its `.btlog` beside it, for Groot2 (none is written otherwise).
+        #[arg(long)]
+        tree_log: Option<PathBuf>,
     },
     /// Print the scene's MuJoCo model (MJCF). To look at it in MuJoCo's viewer, from the same
     /// PyPI wheel the cell links (`pip install mujoco==3.17.0`): `mkdir -p out && garmentflow sim
@@ -213,6 +217,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
         transcript,
         last_frames,
         cell,
+        tree_log,
     } = &args.command
     {
         let plan = CellPlan {
@@ -227,6 +232,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             transcript: transcript.clone(),
             last_frames: last_frames.clone(),
             cell: cell.clone(),
+            tree_log: tree_log.clone(),
         };
         let run = run_cell(&plan).map_err(|e| Failure::Run(format!("{e:#}")))?;
         println!("{}", run.summary());

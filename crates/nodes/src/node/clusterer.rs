@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use garmentflow_config::RegionProfile;
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_clusterer::extract_largest_cluster;
 use garmentflow_perception::NoGrasp;
@@ -48,6 +49,11 @@ pub struct Clusterer {
 }
 
 impl Stage for Clusterer {
+    fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
+        self.distance_threshold = profile.grasp.cluster_distance;
+        Ok(true)
+    }
+
     fn on_input(&mut self, _id: &str, meta: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
         if out.forward_no_grasp("region", meta, Payload::U8(Vec::new())) {
             return Ok(());

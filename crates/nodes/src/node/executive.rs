@@ -5,9 +5,12 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use dora_node_api::{DoraArray, MetadataParameters};
-use garmentflow_executive::{Executive, ExecutiveConfig, ExecutiveStatus, Perception, Phase};
+use garmentflow_config::RegionProfile;
+use garmentflow_executive::{Executive, ExecutiveConfig, Perception, Phase};
 
-use crate::control::{CellStatus, ControlServer, Reply, Request, DEFAULT_CELL};
+use garmentflow_treelog::{Stamped, TreeLog};
+
+use crate::control::{CellStatus, ControlServer, PerceptionSeen, Reply, Request, TreeLine, DEFAULT_CELL};
 
 use crate::message::cell::{
     command_message, read_gripper_state, read_hang, read_robot_state, read_status, status_message,
@@ -28,6 +31,10 @@ pub struct ExecutiveArgs {
     /// control plane runs as `cell` when none is given; in process (lockstep) only when given.
     #[arg(long, env = "GARMENTFLOW_CELL")]
     cell: Option<String>,
+    /// Write the tree's every transition to this BehaviorTree.CPP SQLite log (`.db3`, a session
+    /// per run) and its FileLogger2 `.btlog` beside it, which Groot2 replays.
+    #[arg(long, env = "GARMENTFLOW_TREE_LOG")]
+    tree_log: Option<PathBuf>,
 }
 
 impl Node for ExecutiveNode {
@@ -51,7 +58,10 @@ impl Node for ExecutiveNode {
         let mut stage = ExecutiveStage::open(&ctx.path(&args.executive))?;
         let cell = args.cell.or_else(|| ctx.under_dora.then(|| DEFAULT_CELL.to_string()));
         if let Some(cell) = cell {
-            stage = stage.with_control(&cell);
+            stage = stage.with_control(&cell, ctx.dataflow.as_deref());
+        }
+        if let Some(log) = &args.tree_log {
+            stage = stage.with_tree_log(&ctx.path(log));
         }
         Ok(Launch::Stage(Box::new(stage)))
     }
@@ -59,6 +69,9 @@ impl Node for ExecutiveNode {
     fn check(args: &ExecutiveArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
         if let Some(cell) = &args.cell {
             crate::control::check_cell_name(cell)?;
+        }
+        if let Some(log) = args.tree_log.as_ref().filter(|l| l.extension().and_then(|e| e.to_str()) != Some("db3")) {
+            eyre::bail!("--tree-log {}: a tree log is a `.db3` file (its `.btlog` is written beside it)", log.display());
         }
         let path = ctx.path(&args.executive);
         let config = ExecutiveConfig::from_yaml_file(&path)?;
@@ -78,21 +91,31 @@ pub struct ExecutiveStage {
     logged: String,
     /// The control plane, when it runs.
     control: Option<ControlServer>,
+    /// The region profile the operator switched the cell to, if any.
+    profile: Option<String>,
+    /// The tree log, when one is written, and the wall-clock time (µs since the epoch) the
+    /// stage's clock counts from.
+    tree_log: Option<(TreeLog, i64)>,
 }
 
 impl ExecutiveStage {
     /// Loads `config/executive.yaml` and the tree it names.
     pub fn open(config: &std::path::Path) -> eyre::Result<Self> {
         let executive = Executive::new(ExecutiveConfig::from_yaml_file(config)?)?;
-        Ok(Self { executive, start: Instant::now(), clock: None, logged: String::new(), control: None })
+        Ok(Self { executive, start: Instant::now(), clock: None, logged: String::new(), control: None, profile: None, tree_log: None })
     }
 
-    /// Serves the control plane as `cell`. A control plane that cannot start (the name is taken
-    /// by another running cell) is reported and left out: the task runs all the same.
-    pub fn with_control(mut self, cell: &str) -> Self {
-        match ControlServer::start(cell) {
+    /// Serves the control plane as `cell`, its orders for the nodes of `dataflow`. A control
+    /// plane that cannot start (the name is taken by another running cell) is reported and left
+    /// out: the task runs all the same.
+    pub fn with_control(mut self, cell: &str, dataflow: Option<&str>) -> Self {
+        match ControlServer::start(cell, dataflow) {
             Ok(server) => {
                 eprintln!("executive: control plane up as `{cell}` (garmentflow cell status --cell {cell})");
+                let outline = self.executive.outline();
+                server.set_tree(
+                    outline.into_iter().map(|n| TreeLine { uid: n.uid, depth: n.depth, id: n.id, name: n.name }).collect(),
+                );
                 self.control = Some(server);
             }
             Err(e) => eprintln!("warning: executive: no control plane: {e}"),
@@ -100,21 +123,65 @@ impl ExecutiveStage {
         self
     }
 
+    /// Writes every transition of the tree to `db3` (BT.CPP's SQLite logger format) and to the
+    /// `.btlog` beside it. A log that cannot be created is reported, and the cell runs without.
+    pub fn with_tree_log(mut self, db3: &std::path::Path) -> Self {
+        let (xml, nodes) = self.executive.tree_log_header();
+        let epoch_us = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_micros() as i64)
+            - self.now().as_micros() as i64;
+        match TreeLog::create(db3, &xml, &nodes, epoch_us) {
+            Ok(log) => {
+                eprintln!("executive: tree log {} (session {}) and its .btlog", db3.display(), log.session());
+                self.executive.record_transitions();
+                self.tree_log = Some((log, epoch_us));
+            }
+            Err(e) => eprintln!("warning: executive: no tree log: {e}"),
+        }
+        self
+    }
+
+    /// Hands the tick's transitions to the tree log (its own thread writes them); a tick the
+    /// log could not take is counted and said once, and never holds up the task.
+    fn log_transitions(&mut self) {
+        let now_us = self.now().as_micros() as i64;
+        let transitions = self.executive.take_transitions();
+        let Some((log, epoch_us)) = &mut self.tree_log else { return };
+        let batch: Vec<Stamped> = transitions.iter().map(|t| Stamped::at(t, *epoch_us + now_us)).collect();
+        if !log.write(batch) && log.dropped() == 1 {
+            eprintln!("warning: executive: the tree log is behind or stopped: transitions are being dropped");
+        }
+    }
+
     /// Carries out the operators' requests that came in since the last tick.
     fn serve_requests(&mut self, now: Duration) {
         let Some(control) = &self.control else { return };
         for pending in control.take_requests() {
             let executive = &mut self.executive;
-            let done = match pending.request {
-                Request::Status => Ok(String::new()),
+            let done = match &pending.request {
+                // Answered by the server thread from what it holds.
+                Request::Status | Request::Tree => Ok(String::new()),
                 Request::Pause => executive.pause(now).map(|_| "paused: the tree is held and the arm stopped".into()),
                 Request::Resume => executive.resume(now).map(|_| "resumed".into()),
                 Request::Retry => {
                     executive.retry("retry asked for by the operator").map(|_| "retrying: the attempt under way fails".into())
                 }
+                Request::Profile { path } => match check_profile(path) {
+                    Ok(()) => {
+                        // A grasp found with the old region's operators is not acted on.
+                        executive.cell.forget_perception();
+                        control.order_profile(path);
+                        self.profile = Some(path.clone());
+                        Ok(format!("region profile now {path}: the perception nodes use it from their next frame"))
+                    }
+                    Err(e) => Err(garmentflow_executive::NotNow(e)),
+                },
                 Request::Stop => {
                     let before = executive.status().phase;
                     executive.halt(now);
+                    // Every node of the dataflow ends after the stop command goes out.
+                    control.order_end();
                     Ok(match before {
                         Phase::Succeeded | Phase::Failed | Phase::Halted => {
                             format!("the task had already ended ({}); the arm stopped", before.as_str())
@@ -127,9 +194,8 @@ impl ExecutiveStage {
                 Ok(m) => (true, m),
                 Err(e) => (false, e.to_string()),
             };
-            let status = cell_status(&executive.status());
-            control.set_status(status.clone());
-            pending.answer(Reply { ok, message, status });
+            let status = control.set_status(cell_status(executive, &self.profile));
+            pending.answer(Reply::new(ok, message, status));
         }
     }
 
@@ -138,6 +204,7 @@ impl ExecutiveStage {
     }
 
     fn flush(&mut self, out: &mut Outbox) {
+        self.log_transitions();
         for c in self.executive.cell.take_commands() {
             let (output, m, p) = command_message(&c);
             out.send(output, m, p);
@@ -151,15 +218,48 @@ impl ExecutiveStage {
         }
         out.send("status", m, p);
         if let Some(control) = &self.control {
-            control.set_status(cell_status(&status));
+            let _ = control.set_status(cell_status(&self.executive, &self.profile));
         }
     }
 }
 
+/// Checks a profile an operator asks for: an absolute path to a profile that reads and checks.
+fn check_profile(path: &str) -> Result<(), String> {
+    let file = std::path::Path::new(path);
+    if !file.is_absolute() {
+        return Err(format!("`{path}` is not an absolute path (the cell's folder is not the asker's)"));
+    }
+    RegionProfile::from_file(file).map(|_| ()).map_err(|e| format!("cannot switch to {path}: {e}"))
+}
+
 /// The executive's status as the control plane reports it (the cell's name is the server's).
-fn cell_status(s: &ExecutiveStatus) -> CellStatus {
+fn cell_status(executive: &Executive, profile: &Option<String>) -> CellStatus {
+    let s = executive.status();
+    let cell = &executive.cell;
+    let perception = match cell.perception().0 {
+        Some(Perception::Grasp { frame_id, pose }) => {
+            let t = pose.translation.vector;
+            let q = pose.rotation.coords; // [i, j, k, w]
+            Some(PerceptionSeen {
+                frame_id: frame_id.clone(),
+                grasp: Some([t.x, t.y, t.z, q.x, q.y, q.z, q.w]),
+                no_grasp: None,
+            })
+        }
+        Some(Perception::NoGrasp { frame_id, reason }) => {
+            Some(PerceptionSeen { frame_id: frame_id.clone(), grasp: None, no_grasp: Some(reason.clone()) })
+        }
+        None => None,
+    };
     CellStatus {
+        active_uids: executive.running_uids(),
+        profile: profile.clone(),
+        joints: cell.robot().map(|r| r.joints),
+        gripper_width: cell.gripper().map(|g| g.width),
+        perception,
+        // Named by the server, which knows both.
         cell: String::new(),
+        plane: String::new(),
         phase: s.phase.as_str().into(),
         active: s.active.clone(),
         attempt: s.attempt,

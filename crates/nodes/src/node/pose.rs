@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use garmentflow_config::RegionProfile;
 use dora_node_api::{DoraArray, MetadataParameters};
 use garmentflow_pose::grasp_pose;
 use garmentflow_types::{CameraModel, Pca, Point3};
@@ -59,6 +60,11 @@ pub struct PoseStage {
 }
 
 impl Stage for PoseStage {
+    fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
+        self.pre_grasp_offset = profile.grasp.pre_grasp_offset;
+        Ok(true)
+    }
+
     fn on_input(&mut self, _id: &str, meta: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
         if let Some(reason) = no_grasp(meta) {
             if self.log_frames {

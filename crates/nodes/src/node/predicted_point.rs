@@ -6,6 +6,7 @@
 
 use std::path::PathBuf;
 
+use garmentflow_config::RegionProfile;
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_perception::{GraspParams, PointGrasp, PointOrientation};
 use garmentflow_segmenter::point::OnnxPointModel;
@@ -82,6 +83,12 @@ pub struct PredictedPointStage {
 }
 
 impl Stage for PredictedPointStage {
+    fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
+        // The point model is the baseline's own, not the profile's: only the grasp parameters change.
+        self.params = profile.grasp.clone();
+        Ok(true)
+    }
+
     fn on_input(&mut self, _id: &str, meta: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
         let depth = message::read_camera_depth(meta, data, &self.camera)?;
         let Some(predicted) = self.model.predict(&depth)? else {

@@ -6,6 +6,7 @@
 
 use std::path::PathBuf;
 
+use garmentflow_config::RegionProfile;
 use dora_node_api::{DoraArray, MetadataParameters};
 use garmentflow_config::segmenter::{RegionSegmenter, SegmenterInput};
 
@@ -53,6 +54,12 @@ pub struct SegmenterStage {
 }
 
 impl Stage for SegmenterStage {
+    fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
+        // The new variant and its model are opened before the old are let go.
+        self.segmenter = RegionSegmenter::open(profile, None)?;
+        Ok(true)
+    }
+
     fn on_input(&mut self, id: &str, meta: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
         let mask = match (self.segmenter.input(), id) {
             (SegmenterInput::Depth, "depth") => {

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use garmentflow_config::RegionProfile;
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_perception::{CloudStage, GraspParams, Strategy};
 use garmentflow_types::CameraModel;
@@ -68,6 +69,13 @@ impl SurfaceVariation {
 }
 
 impl Stage for SurfaceVariation {
+    fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
+        // Frames half joined keep their parts: the new parameters apply from the next grasp.
+        self.strategy = profile.strategy;
+        self.params = profile.grasp.clone();
+        Ok(true)
+    }
+
     fn on_input(&mut self, id: &str, meta: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
         let frame = frame_id(meta)?;
         let Some(parts) = self.join.add(id, frame, Received { metadata: meta.clone(), data: data.clone() }) else {
