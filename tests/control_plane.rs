@@ -214,6 +214,14 @@ fn an_operator_switches_a_shirt_cell_to_the_waistband_and_perception_finds_nothi
     }
     let (code, reply) = cell("pause", &name);
     assert_eq!((code, phase(&reply)), (0, "paused"), "{reply}");
+    // The tree's outline, every node with its UID in BT.CPP's order, as the monitor draws it.
+    let (code, reply) = cell("tree", &name);
+    let tree = reply["tree"].as_array().cloned().unwrap_or_default();
+    assert!(code == 0 && tree.len() > 50, "{reply}");
+    let uids: Vec<u64> = tree.iter().map(|n| n["uid"].as_u64().unwrap()).collect();
+    assert_eq!(uids, (1..=tree.len() as u64).collect::<Vec<_>>(), "UIDs from 1 in tree order");
+    assert_eq!((tree[0]["depth"].as_u64(), tree[1]["depth"].as_u64()), (Some(0), Some(1)));
+    assert!(tree.iter().any(|n| n["name"] == "Perceive"), "{reply}");
     let (code, reply) = cell_in_repo(&["profile", "Cargo.toml"], &name);
     assert_eq!(code, 2, "a file that is no profile is refused: {reply}");
     assert!(reply["message"].as_str().unwrap().contains("cannot switch to"), "{reply}");
