@@ -23,20 +23,26 @@ fn transitions(db: &Connection, session: i64) -> Vec<(i64, i64, i64, i64)> {
         .collect()
 }
 
+/// `garmentflow sim run` of the default scene (HSV on the blue collar) for `seconds`, its tree
+/// logged to `db3`.
+fn sim_run_logging_to(db3: &Path, seconds: &str) -> std::process::Output {
+    let flow = repo().join("dataflow.sim.yml");
+    let hsv = repo().join("config/regions/collar.yaml");
+    Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["sim", "run", "--dataflow", flow.to_str().unwrap(), "--profile", hsv.to_str().unwrap()])
+        .args(["--without", "viz", "--seconds", seconds, "--tree-log"])
+        .arg(db3)
+        .current_dir(repo())
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn a_run_leaves_a_tree_log_that_sqlite_reads_and_its_btlog_says_the_same() {
     let dir = std::env::temp_dir().join(format!("gf-tree-log-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let db3 = dir.join("logs/tree.db3");
-    let flow = repo().join("dataflow.sim.yml");
-    let hsv = repo().join("config/regions/collar.yaml");
-    let out = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
-        .args(["sim", "run", "--dataflow", flow.to_str().unwrap(), "--profile", hsv.to_str().unwrap()])
-        .args(["--without", "viz", "--seconds", "90", "--tree-log"])
-        .arg(&db3)
-        .current_dir(repo())
-        .output()
-        .unwrap();
+    let out = sim_run_logging_to(&db3, "90");
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
 
@@ -119,13 +125,7 @@ fn a_run_leaves_a_tree_log_that_sqlite_reads_and_its_btlog_says_the_same() {
     assert!((first + offset(last) - rows.last().unwrap().0).abs() < 1_000, "the clocks of the two logs agree");
 
     // A second run appends a second session to the same file.
-    let again = Command::new(env!("CARGO_BIN_EXE_garmentflow"))
-        .args(["sim", "run", "--dataflow", flow.to_str().unwrap(), "--profile", hsv.to_str().unwrap()])
-        .args(["--without", "viz", "--seconds", "2", "--tree-log"])
-        .arg(&db3)
-        .current_dir(repo())
-        .output()
-        .unwrap();
+    let again = sim_run_logging_to(&db3, "2");
     assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
     let sessions: i64 = db.query_row("SELECT COUNT(*) FROM Definitions", [], |r| r.get(0)).unwrap();
     assert_eq!(sessions, 2);

@@ -296,14 +296,14 @@ pub struct ControlServer {
 }
 
 impl ControlServer {
-    /// Creates the services of `cell` and starts serving them; its orders are for the nodes of
-    /// `dataflow` (dora's id; `None` in process). Fails if the name is bad or another executive
-    /// already serves it.
+    /// Creates the services of `cell` and starts serving them; its orders go to the nodes of
+    /// `dataflow` (dora's id; `None` in process), on the services [`plane_of`] names. Fails if
+    /// the name is bad or another executive already serves it.
     pub fn start(cell: &str, dataflow: Option<&str>) -> Result<Self, ControlError> {
         check_cell_name(cell)?;
         let latest =
             Arc::new(Mutex::new(CellStatus { cell: cell.into(), phase: "waiting".into(), ..Default::default() }));
-        let orders = Arc::new(Mutex::new(Orders { dataflow: dataflow.map(str::to_string), ..Default::default() }));
+        let orders = Arc::new(Mutex::new(Orders::default()));
         let tree = Arc::new(Mutex::new(Vec::new()));
         let (to_executive, requests) = mpsc::sync_channel(16);
         let stop = Arc::new(AtomicBool::new(false));
@@ -403,8 +403,6 @@ struct Shared {
 /// time, so that a node that joins late needs only the last.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 struct Orders {
-    /// The dataflow the orders are for (dora's id; `None` in process).
-    dataflow: Option<String>,
     /// The region profile to use, when the operator switched it.
     profile: Option<String>,
     /// Whether to end.
@@ -649,7 +647,6 @@ impl ServerPorts {
 /// A node's end of the orders: what its cell's executive tells the nodes of its dataflow.
 pub struct NodePlane {
     plane: String,
-    dataflow: Option<String>,
     _node: Node<ipc::Service>,
     subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
     reports: iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>,
@@ -670,14 +667,7 @@ impl NodePlane {
             .initial_max_slice_len(MAX_REPORT)
             .create()
             .map_err(|e| ipc(&plane, "stage publisher")(&e))?;
-        Ok(Self {
-            plane,
-            dataflow: dataflow.map(str::to_string),
-            _node: node,
-            subscriber,
-            reports,
-            followed: Orders::default(),
-        })
+        Ok(Self { plane, _node: node, subscriber, reports, followed: Orders::default() })
     }
 }
 
@@ -711,9 +701,6 @@ impl CellPlane for NodePlane {
                     continue;
                 }
             };
-            if orders.dataflow != self.dataflow {
-                continue;
-            }
             if let Some(p) = orders.profile.as_ref().filter(|p| self.followed.profile.as_ref() != Some(p)) {
                 given.push(CellOrder::SwitchProfile(p.into()));
             }

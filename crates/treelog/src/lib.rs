@@ -42,6 +42,14 @@ pub enum TreeLogError {
     Extension(PathBuf),
 }
 
+/// Checks that `path` can name a tree log: a `.db3` file, as BT.CPP's logger and Groot2 expect.
+pub fn check_path(path: &Path) -> Result<(), TreeLogError> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("db3") => Ok(()),
+        _ => Err(TreeLogError::Extension(path.into())),
+    }
+}
+
 /// One transition as a log row: when (µs since the epoch), which node, its new status.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Stamped {
@@ -79,9 +87,7 @@ impl SqliteLog {
     /// tables as BT.CPP does; records this session's tree (`xml`, with UIDs) and its nodes'
     /// paths.
     pub fn create(path: &Path, xml: &str, nodes: &[(u16, String)], append: bool) -> Result<Self, TreeLogError> {
-        if path.extension().and_then(|e| e.to_str()) != Some("db3") {
-            return Err(TreeLogError::Extension(path.into()));
-        }
+        check_path(path)?;
         let fail = |source| TreeLogError::Sqlite { path: path.into(), source };
         let mut db = Connection::open(path).map_err(fail)?;
         // A viewer may read the file while a run writes it: with a write-ahead log neither waits
@@ -217,9 +223,7 @@ impl TreeLog {
     /// Creates `db3` (a fresh session, earlier ones kept) and the `.btlog` beside it for a
     /// tree written as `xml` with nodes `nodes`, starting at `first_us`.
     pub fn create(db3: &Path, xml: &str, nodes: &[(u16, String)], first_us: i64) -> Result<Self, TreeLogError> {
-        if db3.extension().and_then(|e| e.to_str()) != Some("db3") {
-            return Err(TreeLogError::Extension(db3.into()));
-        }
+        check_path(db3)?;
         if let Some(dir) = db3.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|source| TreeLogError::Io { path: dir.into(), source })?;
         }

@@ -70,8 +70,8 @@ impl Node for ExecutiveNode {
         if let Some(cell) = &args.cell {
             crate::control::check_cell_name(cell)?;
         }
-        if let Some(log) = args.tree_log.as_ref().filter(|l| l.extension().and_then(|e| e.to_str()) != Some("db3")) {
-            eyre::bail!("--tree-log {}: a tree log is a `.db3` file (its `.btlog` is written beside it)", log.display());
+        if let Some(log) = &args.tree_log {
+            garmentflow_treelog::check_path(log).map_err(|e| eyre::eyre!("--tree-log {e}"))?;
         }
         let path = ctx.path(&args.executive);
         let config = ExecutiveConfig::from_yaml_file(&path)?;
