@@ -18,32 +18,12 @@ use dora_node_api::Parameter;
 use garmentflow_nodes::control::{ControlClient, Request, StageWatch};
 use garmentflow_nodes::recording::read_recording;
 use garmentflow_nodes::runtime::StageReport;
-use serde_yaml::Value;
-use support::{in_order, repo, run_dora_in_cell, visited, write_with_recorder};
+use support::{in_order, repo, run_dora_in_cell, sim_nodes, visited, write_with_recorder};
 
-/// `dataflow.sim.yml` run from the test binary, with absolute configuration paths and a
-/// recorder of `topics` (the cell's name comes from the environment of `dora run`).
+/// `dataflow.sim.yml` run from the test binary with a recorder of `topics` (the cell's name
+/// comes from the environment of `dora run`).
 fn dataflow(dir: &Path, topics: &[&str]) -> PathBuf {
-    let root = repo();
-    let bin = env!("CARGO_BIN_EXE_garmentflow");
-    let doc: Value = serde_yaml::from_str(&std::fs::read_to_string(root.join("dataflow.sim.yml")).unwrap()).unwrap();
-    let mut nodes = doc["nodes"].as_sequence().unwrap().clone();
-    for node in &mut nodes {
-        let m = node.as_mapping_mut().unwrap();
-        m.remove("build");
-        m.insert("path".into(), bin.into());
-        if let Some(env) = m.get_mut("env").and_then(Value::as_mapping_mut) {
-            for (key, value) in env.iter_mut() {
-                let rel = value.as_str().unwrap_or_default();
-                if key.as_str() == Some("GARMENTFLOW_PROFILE") {
-                    *value = root.join("config/regions/collar.yaml").display().to_string().into();
-                } else if key.as_str().is_some_and(|k| k != "GARMENTFLOW_SCENARIO") && rel.starts_with("config/") {
-                    *value = root.join(rel).display().to_string().into();
-                }
-            }
-        }
-    }
-    write_with_recorder(nodes, dir, topics, "dataflow.sim.yml")
+    write_with_recorder(sim_nodes(), dir, topics, "dataflow.sim.yml")
 }
 
 #[test]

@@ -16,6 +16,32 @@ pub fn repo() -> PathBuf {
         .unwrap()
 }
 
+/// The nodes of `dataflow.sim.yml` run from the test binary, with absolute configuration paths
+/// and the HSV collar profile (the painted collar's run is the same on every machine).
+#[allow(dead_code)] // each test binary that includes this module uses some of it
+pub fn sim_nodes() -> Vec<Value> {
+    let root = repo();
+    let bin = env!("CARGO_BIN_EXE_garmentflow");
+    let doc: Value = serde_yaml::from_str(&std::fs::read_to_string(root.join("dataflow.sim.yml")).unwrap()).unwrap();
+    let mut nodes = doc["nodes"].as_sequence().unwrap().clone();
+    for node in &mut nodes {
+        let m = node.as_mapping_mut().unwrap();
+        m.remove("build");
+        m.insert("path".into(), bin.into());
+        if let Some(env) = m.get_mut("env").and_then(Value::as_mapping_mut) {
+            for (key, value) in env.iter_mut() {
+                let rel = value.as_str().unwrap_or_default();
+                if key.as_str() == Some("GARMENTFLOW_PROFILE") {
+                    *value = root.join("config/regions/collar.yaml").display().to_string().into();
+                } else if key.as_str().is_some_and(|k| k != "GARMENTFLOW_SCENARIO") && rel.starts_with("config/") {
+                    *value = root.join(rel).display().to_string().into();
+                }
+            }
+        }
+    }
+    nodes
+}
+
 /// Writes `nodes` plus a recorder of `topics` (`node/output`, into `<dir>/run.mcap`) as
 /// `<dir>/<name>`.
 pub fn write_with_recorder(mut nodes: Vec<Value>, dir: &Path, topics: &[&str], name: &str) -> PathBuf {

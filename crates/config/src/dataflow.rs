@@ -43,6 +43,8 @@ pub struct NodeSpec {
     pub inputs: Vec<(String, Source)>,
     /// `outputs`.
     pub outputs: Vec<String>,
+    /// `deploy.working_dir`: the folder the node's machine starts it in, when the file says.
+    pub working_dir: Option<PathBuf>,
 }
 
 impl NodeSpec {
@@ -123,6 +125,80 @@ impl Dataflow {
     pub fn dir(&self) -> &Path {
         self.file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."))
     }
+
+    /// The folder dora starts `node` in: its `deploy.working_dir` where the file gives one (a
+    /// relative one taken from the file's folder), else the file's folder.
+    pub fn node_dir(&self, node: &NodeSpec) -> PathBuf {
+        match &node.working_dir {
+            Some(dir) => self.dir().join(dir),
+            None => self.dir().to_path_buf(),
+        }
+    }
+}
+
+/// Where the nodes of a dataflow run when it is split across machines: what dora's per-node
+/// `deploy` block says (`machine`: the id a daemon was started with, `dora daemon --machine-id`;
+/// `working_dir`: the folder that machine starts the node in).
+#[derive(Debug, Clone)]
+pub struct Placement {
+    /// The machine of each node named here, by node id.
+    pub machines: BTreeMap<String, String>,
+    /// The machine of every other node.
+    pub others: String,
+    /// Each machine's folder for its nodes (its copy of the repository, built), where it differs
+    /// from `working_dir`.
+    pub working_dirs: BTreeMap<String, PathBuf>,
+    /// The folder for the machines not in `working_dirs`.
+    pub working_dir: PathBuf,
+}
+
+impl Placement {
+    /// The machine that runs `node`.
+    pub fn machine_of(&self, node: &str) -> &str {
+        self.machines.get(node).unwrap_or(&self.others)
+    }
+
+    fn working_dir_of(&self, machine: &str) -> &Path {
+        self.working_dirs.get(machine).unwrap_or(&self.working_dir)
+    }
+}
+
+/// Dataflow YAML `text` (read from `path`) with every node given a `deploy` block as `placement`
+/// says (replacing any it had), ready for `dora start` against daemons with those machine ids.
+/// The file is checked as [`Dataflow::from_yaml_str`] checks it; a node id `placement` names
+/// that the file lacks, a machine id that is not a plain name, or a folder that is not absolute
+/// (it is a path on another machine: nothing here can resolve it) is an error naming the file.
+pub fn deploy(text: &str, path: &Path, placement: &Placement) -> Result<String, InputError> {
+    let flow = Dataflow::from_yaml_str(text, path)?;
+    let fail = |what: String| InputError::new(path, what);
+    for node in placement.machines.keys() {
+        if !flow.nodes.iter().any(|n| &n.id == node) {
+            return Err(fail(format!("no node `{node}` to place")));
+        }
+    }
+    let machines = placement.machines.values().chain([&placement.others]).chain(placement.working_dirs.keys());
+    for machine in machines {
+        let plain = !machine.is_empty() && machine.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+        if !plain {
+            return Err(fail(format!("machine id `{machine}` is not a plain name (letters, digits, `-`, `_`, `.`)")));
+        }
+    }
+    for dir in placement.working_dirs.values().chain([&placement.working_dir]) {
+        if !dir.is_absolute() {
+            return Err(fail(format!("working folder {} is not an absolute path", dir.display())));
+        }
+    }
+    let mut doc: Value = parse_yaml(text, path)?;
+    let nodes = doc.get_mut("nodes").and_then(Value::as_sequence_mut).ok_or_else(|| fail("no `nodes` list".into()))?;
+    for (node, spec) in nodes.iter_mut().zip(&flow.nodes) {
+        let machine = placement.machine_of(&spec.id);
+        let mut deploy = serde_yaml::Mapping::new();
+        deploy.insert("machine".into(), machine.into());
+        deploy.insert("working_dir".into(), placement.working_dir_of(machine).display().to_string().into());
+        let node = node.as_mapping_mut().ok_or_else(|| fail(format!("node `{}` is not a mapping", spec.id)))?;
+        node.insert("deploy".into(), Value::Mapping(deploy));
+    }
+    serde_yaml::to_string(&doc).map_err(|e| fail(format!("cannot write the placed dataflow: {e}")))
 }
 
 fn scalar(v: &Value) -> Option<String> {
@@ -170,7 +246,15 @@ fn node_spec(n: &Value) -> Result<NodeSpec, String> {
         }
         Some(_) => return Err(format!("`{id}`: `outputs` is not a list")),
     };
-    Ok(NodeSpec { id, path, args: args.split_whitespace().map(str::to_string).collect(), env, inputs, outputs })
+    let working_dir = match mapping(n, "deploy", &id)? {
+        None => None,
+        Some(deploy) => match deploy.get("working_dir") {
+            None | Some(Value::Null) => None,
+            Some(dir) => Some(PathBuf::from(scalar(dir).ok_or(format!("`{id}`: `deploy.working_dir` is not a path"))?)),
+        },
+    };
+    let args = args.split_whitespace().map(str::to_string).collect();
+    Ok(NodeSpec { id, path, args, env, inputs, outputs, working_dir })
 }
 
 /// Field `key` of node `id`: absent, or a mapping.
@@ -202,5 +286,60 @@ fn parse_source(s: &str) -> Result<Source, String> {
             Ok(Source::Output { node: node.to_string(), output: output.to_string() })
         }
         _ => Err(format!("`{s}` is neither `node/output` nor a dora timer")),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FLOW: &str = "nodes:\n  - id: sim\n    path: target/release/garmentflow\n    args: node sim\n    outputs: [depth]\n  - id: segmenter\n    path: target/release/garmentflow\n    args: node segmenter\n    inputs:\n      depth: sim/depth\n";
+
+    fn placement() -> Placement {
+        Placement {
+            machines: [("segmenter".to_string(), "gpu".to_string())].into(),
+            others: "cell".into(),
+            working_dirs: [("gpu".to_string(), PathBuf::from("/opt/garmentflow"))].into(),
+            working_dir: "/home/robot/garmentflow".into(),
+        }
+    }
+
+    #[test]
+    fn a_placed_dataflow_pins_each_node_to_its_machine_and_folder() {
+        let placed = deploy(FLOW, Path::new("flow.yml"), &placement()).unwrap();
+        let doc: Value = serde_yaml::from_str(&placed).unwrap();
+        let deploy_of =
+            |i: usize| (doc["nodes"][i]["deploy"]["machine"].clone(), doc["nodes"][i]["deploy"]["working_dir"].clone());
+        assert_eq!(deploy_of(0), ("cell".into(), "/home/robot/garmentflow".into()));
+        assert_eq!(deploy_of(1), ("gpu".into(), "/opt/garmentflow".into()));
+        // Still the same dataflow, and read back its nodes start in their machine's folder.
+        let flow = Dataflow::from_yaml_str(&placed, Path::new("out/flow.yml")).unwrap();
+        assert_eq!(
+            flow.nodes[1].inputs,
+            [("depth".to_string(), Source::Output { node: "sim".into(), output: "depth".into() })]
+        );
+        assert_eq!(flow.node_dir(&flow.nodes[1]), Path::new("/opt/garmentflow"));
+        assert_eq!(
+            Dataflow::from_yaml_str(FLOW, Path::new("d/flow.yml")).unwrap().node_dir(&flow.nodes[0]),
+            Path::new("/home/robot/garmentflow")
+        );
+    }
+
+    #[test]
+    fn placing_a_node_the_file_lacks_or_a_folder_on_no_particular_machine_is_refused() {
+        let mut p = placement();
+        p.machines.insert("segmentr".into(), "gpu".into());
+        let e = deploy(FLOW, Path::new("flow.yml"), &p).unwrap_err().to_string();
+        assert!(e.contains("flow.yml") && e.contains("no node `segmentr`"), "{e}");
+        let mut p = placement();
+        p.working_dir = "garmentflow".into();
+        let e = deploy(FLOW, Path::new("flow.yml"), &p).unwrap_err().to_string();
+        assert!(e.contains("not an absolute path"), "{e}");
+        let mut p = placement();
+        p.others = "cell computer".into();
+        let e = deploy(FLOW, Path::new("flow.yml"), &p).unwrap_err().to_string();
+        assert!(e.contains("`cell computer` is not a plain name"), "{e}");
+        let e = deploy("nodes: 3\n", Path::new("flow.yml"), &placement()).unwrap_err().to_string();
+        assert!(e.contains("no `nodes` list"), "{e}");
     }
 }

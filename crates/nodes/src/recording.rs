@@ -54,6 +54,7 @@ pub fn array_values(data: &DoraArray) -> eyre::Result<Values<'_>> {
 /// The `record` node: writes every input message to an MCAP file.
 pub struct Recorder {
     writer: Writer,
+    timing_only: bool,
 }
 
 impl Recorder {
@@ -66,7 +67,14 @@ impl Recorder {
             }
             None => None,
         };
-        Ok(Self { writer: Writer::create(path, attachment)? })
+        Ok(Self { writer: Writer::create(path, attachment)?, timing_only: false })
+    }
+
+    /// Records each message's metadata (its send stamp, frame id) and receive time with an empty
+    /// payload: a hop measured without the recorder's own writing in the way. Such a file is for
+    /// `garmentflow latency`, not for replay.
+    pub fn timing_only(self) -> Self {
+        Self { timing_only: true, ..self }
     }
 
     /// Writes one message (also used by tests and tools that record without a dataflow).
@@ -78,6 +86,14 @@ impl Recorder {
         values: Values<'_>,
     ) -> eyre::Result<()> {
         let json = dora_node_api::serde_json::to_vec(metadata)?;
+        let values = match values {
+            values if !self.timing_only => values,
+            // The same channel type, no data.
+            Values::U8(_) => Values::U8(&[]),
+            Values::U16(_) => Values::U16(&[]),
+            Values::U32(_) => Values::U32(&[]),
+            Values::F64(_) => Values::F64(&[]),
+        };
         Ok(self.writer.write(topic, log_time, &json, values)?)
     }
 
@@ -151,6 +167,23 @@ mod tests {
         assert_eq!((back[1].topic.as_str(), &back[1].metadata, &back[1].payload), ("camera/depth", &meta, &depth));
         std::fs::write(&path, b"not mcap").unwrap();
         assert!(read_recording(&path).is_err());
+        std::fs::remove_file(path).ok();
+    }
+
+    #[test]
+    fn a_timing_only_recording_keeps_the_metadata_and_times_but_no_data() {
+        let path = std::env::temp_dir().join(format!("gf-rec-timing-{}.mcap", std::process::id()));
+        let mut meta = MetadataParameters::new();
+        meta.insert(crate::runtime::SENT_NS.into(), Parameter::Integer(9_000_000));
+        {
+            let mut r = Recorder::create(&path, None).unwrap().timing_only();
+            r.write("sim/depth", 10_500_000, &meta, Values::U16(&[700; 307_200])).unwrap();
+        }
+        let back = read_recording(&path).unwrap();
+        assert_eq!((back[0].log_time, &back[0].metadata, &back[0].payload), (10_500_000, &meta, &Payload::U16(vec![])));
+        assert!(std::fs::metadata(&path).unwrap().len() < 4096, "a depth frame's data was written");
+        let hop = crate::latency::hop_latencies(&back);
+        assert_eq!((hop[0].frames, hop[0].median_ms), (1, 1.5));
         std::fs::remove_file(path).ok();
     }
 }

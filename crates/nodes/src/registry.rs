@@ -110,7 +110,7 @@ pub fn check_dataflow(flow: &Dataflow) -> Vec<NodeCheck> {
         .iter()
         .map(|spec| NodeCheck {
             id: spec.id.clone(),
-            result: spec.is_garmentflow().then(|| check_spec(spec, flow.dir())),
+            result: spec.is_garmentflow().then(|| check_spec(spec, &flow.node_dir(spec))),
         })
         .collect()
 }

@@ -17,6 +17,10 @@ pub struct RecordArgs {
     /// A dataflow file to attach to the recording.
     #[arg(long)]
     dataflow: Option<PathBuf>,
+    /// Record each message's metadata and receive time but not its data: hops measured without
+    /// the recorder's own writing (`garmentflow latency`; such a file cannot be replayed).
+    #[arg(long)]
+    timing_only: bool,
 }
 
 impl Node for RecordNode {
@@ -29,7 +33,8 @@ impl Node for RecordNode {
 
     fn build(args: RecordArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         let dataflow = args.dataflow.map(|d| ctx.path(&d));
-        Ok(Launch::Stage(Box::new(Recorder::create(&ctx.path(&args.output), dataflow.as_deref())?)))
+        let recorder = Recorder::create(&ctx.path(&args.output), dataflow.as_deref())?;
+        Ok(Launch::Stage(Box::new(if args.timing_only { recorder.timing_only() } else { recorder })))
     }
 
     fn check(args: &RecordArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
