@@ -65,6 +65,7 @@ nodes:
       centre: {source: skeletoniser/centre, queue_size: 4}
     outputs:
       - grasp_region
+      - cloud
 
   - id: pose
     path: target/release/garmentflow

@@ -24,6 +24,7 @@ nodes:
       - robot_state
       - gripper_state
       - outcome
+      - garment
 
   - id: segmenter
     build: cargo build --release -p garmentflow
@@ -77,6 +78,7 @@ nodes:
       centre: {source: skeletoniser/centre, queue_size: 4}
     outputs:
       - grasp_region
+      - cloud
 
   - id: pose
     path: target/release/garmentflow
@@ -131,15 +133,18 @@ nodes:
       GARMENTFLOW_CAMERA: config/camera.yaml
       GARMENTFLOW_ROBOT: config/robot.yaml
       GARMENTFLOW_VIZ: out/cell.rrd
-      GARMENTFLOW_VIZ_EVERY: 15        # images of every 15th camera frame (1 Hz at 15 fps)
+      GARMENTFLOW_VIZ_EVERY: 3         # images of every 3rd frame the perception used (1: all)
     inputs:
-      depth: {source: sim/depth, queue_size: 2}
-      image: {source: sim/image, queue_size: 2}
-      mask: {source: segmenter/mask, queue_size: 2}
-      region: {source: clusterer/region, queue_size: 2}
-      centre: {source: skeletoniser/centre, queue_size: 2}
+      depth: {source: sim/depth, queue_size: 4}
+      image: {source: sim/image, queue_size: 4}
+      mask: {source: segmenter/mask, queue_size: 4}
+      region: {source: clusterer/region, queue_size: 4}
+      skeleton: {source: skeletoniser/skeleton, queue_size: 4}
+      centre: {source: skeletoniser/centre, queue_size: 4}
+      cloud: {source: surface-variation/cloud, queue_size: 4}
       grasp_pose: {source: pose/grasp_pose, queue_size: 2}
       robot_state: {source: sim/robot_state, queue_size: 4}
       gripper_state: {source: sim/gripper_state, queue_size: 4}
       status: {source: executive/status, queue_size: 8}
       outcome: {source: sim/outcome, queue_size: 8}
+      garment: {source: sim/garment, queue_size: 2}

@@ -85,6 +85,7 @@ nodes:
       centre: {source: skeletoniser/centre, queue_size: 4}
     outputs:
       - grasp_region
+      - cloud
 
   - id: pose
     path: target/release/garmentflow
@@ -161,13 +162,15 @@ nodes:
       GARMENTFLOW_CAMERA: config/camera.yaml
       GARMENTFLOW_ROBOT: config/robot.yaml
       GARMENTFLOW_VIZ: out/cell.rrd
-      GARMENTFLOW_VIZ_EVERY: 15        # images of every 15th camera frame (1 Hz at 15 fps)
+      GARMENTFLOW_VIZ_EVERY: 3         # images of every 3rd frame the perception used (1: all)
     inputs:
-      depth: {source: camera/depth, queue_size: 2}
-      image: {source: camera/image, queue_size: 2}
-      mask: {source: segmenter/mask, queue_size: 2}
-      region: {source: clusterer/region, queue_size: 2}
-      centre: {source: skeletoniser/centre, queue_size: 2}
+      depth: {source: camera/depth, queue_size: 4}
+      image: {source: camera/image, queue_size: 4}
+      mask: {source: segmenter/mask, queue_size: 4}
+      region: {source: clusterer/region, queue_size: 4}
+      skeleton: {source: skeletoniser/skeleton, queue_size: 4}
+      centre: {source: skeletoniser/centre, queue_size: 4}
+      cloud: {source: surface-variation/cloud, queue_size: 4}
       grasp_pose: {source: pose/grasp_pose, queue_size: 2}
       robot_state: {source: robot/state, queue_size: 4}
       gripper_state: {source: gripper/state, queue_size: 4}

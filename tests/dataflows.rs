@@ -120,9 +120,10 @@ fn sim_dataflow_equals_the_hardware_one_but_for_the_simulated_devices() {
         let expected: Value = serde_yaml::from_str(&text).unwrap();
         let mut b = comparable(b);
         if b["id"].as_str() == Some("viz") {
-            // The visual log also shows the physics' account, which only the sim has.
+            // The visual log also shows the physics' account and garment, which only the sim has.
             let inputs = b["inputs"].as_mapping_mut().unwrap();
             assert!(inputs.remove("outcome").is_some(), "the sim's viz logs the outcome");
+            assert!(inputs.remove("garment").is_some(), "the sim's viz logs the garment");
         }
         assert_eq!(expected, b, "node {:?}", a["id"]);
     }

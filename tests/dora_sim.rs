@@ -112,14 +112,39 @@ fn the_simulated_cell_runs_the_grasp_lift_and_hang_with_the_real_perception_and_
         .collect();
     assert!(times.windows(2).all(|w| w[1] > w[0]) && times.len() > 100, "{} outcomes", times.len());
 
-    // The visual log: a rerun recording of the run with the camera, perception, grasp, tool,
-    // tree and physics, readable by rerun's own decoder.
-    let entities = garmentflow_viz::recorded_entities(&dir.join("out/cell.rrd")).unwrap();
-    for e in
-        ["/world/camera/depth", "/world/camera/mask", "/world/grasp", "/world/tool", "/tree/status", "/sim/outcome"]
-    {
+    // The visual log: a rerun recording of the run with every stage — the camera, each step of
+    // the perception, the grasp, the arm, the garment, the tree and the physics — readable by
+    // rerun's own decoder, and the layout it opens with.
+    let rrd = dir.join("out/cell.rrd");
+    let entities = garmentflow_viz::recorded_entities(&rrd).unwrap();
+    let every_stage = [
+        "/world/camera/depth",
+        "/world/camera/rgb",
+        "/world/camera/mask",
+        "/world/camera/region",
+        "/world/camera/skeleton",
+        "/world/camera/centre",
+        "/world/cloud/points",
+        "/world/cloud/candidates",
+        "/world/cloud/neighbourhood",
+        "/world/cloud/grasp_point",
+        "/world/grasp",
+        "/world/grasp/pre_grasp",
+        "/world/arm/j1/j2/j3/j4/j5/j6",
+        "/world/arm/links",
+        "/world/tool",
+        "/world/garment",
+        "/robot/gripper_width",
+        "/tree/phase",
+        "/tree/active",
+        "/tree/status",
+        "/sim/outcome",
+    ];
+    for e in every_stage {
         assert!(entities.contains(e), "{e} missing from out/cell.rrd: {entities:?}");
     }
+    let layout = garmentflow_viz::blueprint_entities(&rrd).unwrap();
+    assert!(layout.iter().any(|e| e.starts_with("/viewport")), "out/cell.rrd has no blueprint: {layout:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

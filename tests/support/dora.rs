@@ -90,6 +90,7 @@ fn run_dora_with(flow: &Path, dir: &Path, stop_after: &str, cell: Option<&str>) 
 }
 
 /// The tree's active leaves over the recorded statuses, each run of the same leaf once.
+#[allow(dead_code)]
 pub fn visited(statuses: &[&Recorded]) -> Vec<String> {
     let mut visited: Vec<String> = Vec::new();
     for s in statuses {
@@ -105,6 +106,7 @@ pub fn visited(statuses: &[&Recorded]) -> Vec<String> {
 }
 
 /// How many of `order` appear in `visited` in that order.
+#[allow(dead_code)]
 pub fn in_order(visited: &[String], order: &[&str]) -> usize {
     let mut at = 0;
     for name in visited {

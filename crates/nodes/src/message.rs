@@ -1,7 +1,7 @@
 //! Every message of the dataflow, encoded and decoded in one place: the senders and the
 //! receivers of a port call the same pair, so a format and its checks are written once. This
 //! file holds the frame-keyed perception messages (depth, image, masks, centre, grasp region,
-//! grasp pose); [`cell`] the acting side's (commands, device states, the tree's status, the
+//! the cloud for the visual log, grasp pose); [`cell`] the acting side's (commands, device states, the tree's status, the
 //! simulated outcome).
 //!
 //! Image metadata uses the key names of dora-hub camera nodes (`width`, `height`, `encoding`,
@@ -218,6 +218,15 @@ pub fn floats<'a>(data: &'a DoraArray, what: &str) -> eyre::Result<&'a [f64]> {
     data.try_into().map_err(|e| eyre::eyre!("{what} is not Float64: {e}"))
 }
 
+/// Reads a Float64 payload of `[x, y, z]` points (a cloud, a mesh's vertices).
+pub fn read_points(data: &DoraArray, what: &str) -> eyre::Result<Vec<[f64; 3]>> {
+    let values = floats(data, what)?;
+    if values.len() % 3 != 0 {
+        eyre::bail!("{what} holds {} values, not [x, y, z] triples", values.len());
+    }
+    Ok(values.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect())
+}
+
 /// Reads a `centre` message: UInt32 `[u, v]`.
 pub fn read_centre(data: &DoraArray) -> eyre::Result<Pixel> {
     let uv: &[u32] = data.try_into().map_err(|e| eyre::eyre!("centre is not UInt32: {e}"))?;
@@ -228,6 +237,64 @@ pub fn read_centre(data: &DoraArray) -> eyre::Result<Pixel> {
 /// A `centre` message's payload.
 pub fn centre_payload(centre: Pixel) -> Payload {
     Payload::U32(vec![centre.u, centre.v])
+}
+
+/// Metadata keys of a `cloud` message.
+const CANDIDATES: &str = "candidates";
+const NEIGHBOURHOOD: &str = "neighbourhood";
+const CHOSEN: &str = "chosen";
+const NEIGHBOURHOOD_SIZE: &str = "neighbourhood_size";
+
+/// A `cloud` message (surface variation → the visual log): a frame's filtered cloud, camera
+/// frame, with what the strategy looked at (indices into `points`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CloudMessage {
+    /// The filtered cloud, metres.
+    pub points: Vec<[f64; 3]>,
+    /// The N points nearest the skeleton's centre.
+    pub candidates: Vec<u32>,
+    /// The chosen point's n nearest points (its neighbourhood, PCA's input).
+    pub neighbourhood: Vec<u32>,
+    /// The chosen point.
+    pub chosen: u32,
+    /// n, the neighbourhood size surface variation was computed over.
+    pub neighbourhood_size: usize,
+}
+
+/// A `cloud` message: Float64 `[x, y, z]` per point; `candidates`, `neighbourhood` (lists),
+/// `chosen` and `neighbourhood_size` in the metadata, beside the frame's keys.
+pub fn cloud_message(cloud: &CloudMessage, upstream: &MetadataParameters) -> (MetadataParameters, Payload) {
+    let mut m = frame_metadata(upstream);
+    let ints = |v: &[u32]| Parameter::ListInt(v.iter().map(|&i| i64::from(i)).collect());
+    m.insert(CANDIDATES.into(), ints(&cloud.candidates));
+    m.insert(NEIGHBOURHOOD.into(), ints(&cloud.neighbourhood));
+    m.insert(CHOSEN.into(), Parameter::Integer(i64::from(cloud.chosen)));
+    m.insert(NEIGHBOURHOOD_SIZE.into(), Parameter::Integer(cloud.neighbourhood_size as i64));
+    (m, Payload::F64(cloud.points.as_flattened().to_vec()))
+}
+
+/// Reads a `cloud` message; refused unless the payload is whole points and every index is one
+/// of them.
+pub fn read_cloud(meta: &MetadataParameters, data: &DoraArray) -> eyre::Result<CloudMessage> {
+    let points = read_points(data, "cloud")?;
+    let index = |i: i64| u32::try_from(i).ok().filter(|&i| (i as usize) < points.len());
+    let list = |key: &str| -> eyre::Result<Vec<u32>> {
+        match meta.get(key) {
+            Some(Parameter::ListInt(v)) => v
+                .iter()
+                .map(|&i| {
+                    index(i).ok_or_else(|| eyre::eyre!("cloud `{key}`: {i} is not one of {} points", points.len()))
+                })
+                .collect(),
+            _ => eyre::bail!("cloud has no `{key}` list"),
+        }
+    };
+    let (candidates, neighbourhood) = (list(CANDIDATES)?, list(NEIGHBOURHOOD)?);
+    let chosen = integer(meta, CHOSEN).and_then(index).ok_or_else(|| eyre::eyre!("cloud has no valid `{CHOSEN}`"))?;
+    let n = integer(meta, NEIGHBOURHOOD_SIZE)
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| eyre::eyre!("cloud has no valid `{NEIGHBOURHOOD_SIZE}`"))?;
+    Ok(CloudMessage { points, candidates, neighbourhood, chosen, neighbourhood_size: n as usize })
 }
 
 /// `[x, y, z, qx, qy, qz, qw]` back into a pose; refused unless it is 7 finite numbers with a
@@ -298,6 +365,28 @@ pub fn read_grasp_pose(meta: &MetadataParameters, data: &DoraArray) -> eyre::Res
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cloud_reads_back_and_bad_indices_are_refused() {
+        let cloud = CloudMessage {
+            points: vec![[0.0, 0.0, 0.6], [0.01, 0.0, 0.6], [0.0, 0.01, 0.61]],
+            candidates: vec![0, 1, 2],
+            neighbourhood: vec![1, 2],
+            chosen: 1,
+            neighbourhood_size: 50,
+        };
+        let mut up = MetadataParameters::new();
+        up.insert(FRAME_ID.into(), Parameter::String("f7".into()));
+        let (m, p) = cloud_message(&cloud, &up);
+        assert_eq!(read_cloud(&m, &p.into_arrow()).unwrap(), cloud);
+        assert_eq!(frame_id(&m).unwrap(), "f7");
+        let mut bad = m.clone();
+        bad.insert(NEIGHBOURHOOD.into(), Parameter::ListInt(vec![1, 3]));
+        let e = read_cloud(&bad, &Payload::F64(vec![0.0; 9]).into_arrow()).unwrap_err().to_string();
+        assert!(e.contains("3 is not one of 3 points"), "{e}");
+        let e = read_cloud(&m, &Payload::F64(vec![0.0; 8]).into_arrow()).unwrap_err().to_string();
+        assert!(e.contains("not [x, y, z] triples"), "{e}");
+    }
     use dora_node_api::IntoArrow;
 
     #[test]

@@ -9,6 +9,7 @@
 //! | `status` | UInt8, empty | `phase`, `active` (list), `attempt`, `last_failure`, `failed_node` |
 //! | `outcome` | UInt8, empty | `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung` |
 //! | `hang` | UInt8, empty | the depth frame's keys, `hanging`, `cloth_points`, `held_ms` |
+//! | `garment` | Float64 `[x, y, z]` per vertex, base frame | `triangles` (list, 3 vertex indices each), `sim_time` |
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_executive::{
@@ -273,11 +274,60 @@ pub fn read_outcome(m: &MetadataParameters) -> Outcome {
     }
 }
 
+/// The simulated garments as the physics has them (`garment`, for the visual log).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GarmentMessage {
+    /// Every vertex, base frame, metres.
+    pub vertices: Vec<[f64; 3]>,
+    /// The mesh's triangles, indices into `vertices`.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+/// A `garment` message at simulated time `sim_time`.
+pub fn garment_message(garment: &GarmentMessage, sim_time: f64) -> (MetadataParameters, Payload) {
+    let mut m = MetadataParameters::new();
+    let flat = garment.triangles.iter().flatten().map(|&i| i64::from(i)).collect();
+    m.insert("triangles".into(), Parameter::ListInt(flat));
+    m.insert("sim_time".into(), Parameter::Float(sim_time));
+    (m, Payload::F64(garment.vertices.as_flattened().to_vec()))
+}
+
+/// Reads a `garment` message; refused unless the payload is whole vertices and every triangle
+/// names three of them.
+pub fn read_garment(meta: &MetadataParameters, data: &DoraArray) -> eyre::Result<GarmentMessage> {
+    let vertices = super::read_points(data, "garment")?;
+    let Some(Parameter::ListInt(flat)) = meta.get("triangles") else { eyre::bail!("garment has no `triangles` list") };
+    if flat.len() % 3 != 0 {
+        eyre::bail!("garment `triangles` holds {} indices, not triples", flat.len());
+    }
+    let index = |i: i64| u32::try_from(i).ok().filter(|&i| (i as usize) < vertices.len());
+    let triangles = flat
+        .chunks_exact(3)
+        .map(|t| Some([index(t[0])?, index(t[1])?, index(t[2])?]))
+        .collect::<Option<Vec<_>>>()
+        .ok_or_else(|| eyre::eyre!("garment: a triangle names a vertex past its {}", vertices.len()))?;
+    Ok(GarmentMessage { vertices, triangles })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use garmentflow_executive::Phase;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+    #[test]
+    fn a_garment_reads_back_and_a_triangle_past_its_vertices_is_refused() {
+        let garment = GarmentMessage {
+            vertices: vec![[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.1, 0.0]],
+            triangles: vec![[0, 1, 2]],
+        };
+        let (m, p) = garment_message(&garment, 2.5);
+        assert_eq!(read_garment(&m, &p.into_arrow()).unwrap(), garment);
+        let mut bad = m.clone();
+        bad.insert("triangles".into(), Parameter::ListInt(vec![0, 1, 3]));
+        let e = read_garment(&bad, &Payload::F64(vec![0.0; 9]).into_arrow()).unwrap_err().to_string();
+        assert!(e.contains("past its 3"), "{e}");
+    }
 
     #[test]
     fn every_cell_message_reads_back_as_it_was_written() {

@@ -30,7 +30,7 @@ use garmentflow_types::CameraModel;
 
 use crate::arm::{Arm, ArmGate};
 use crate::message::cell::{
-    gripper_state_message, outcome_message, read_gripper_command, read_robot_command, robot_state_message, Outcome,
+    garment_message, gripper_state_message, outcome_message, read_gripper_command, read_robot_command, robot_state_message, GarmentMessage, Outcome,
 };
 use crate::message::{depth_metadata, ENCODING};
 use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage};
@@ -84,6 +84,11 @@ impl Node for SimNode {
             name: "outcome",
             payload: "UInt8, empty",
             about: "what the physics says: `sim_time`, `held_vertices`, `on_region`, `lifted`, `grasped`, `hung`, `on_rod`, `raised`",
+        },
+        Port {
+            name: "garment",
+            payload: "Float64 V × 3",
+            about: "every garment's vertices, base frame, with `triangles`, every third camera frame (the visual log)",
         },
     ];
     type Args = SimArgs;
@@ -155,6 +160,10 @@ pub struct SimSettings {
     /// Lift height a grasp is judged at (executive.yaml's `lift_height`).
     pub lift_height: f64,
 }
+
+/// The garments' mesh goes out with every third camera frame: enough to watch the cloth move,
+/// a third of the frames' traffic.
+const GARMENT_EVERY: u64 = 3;
 
 /// The simulated cell as a stage.
 pub struct SimStage {
@@ -238,6 +247,18 @@ impl SimStage {
         })
     }
 
+    /// Every garment's mesh as the physics has it now, one vertex list.
+    fn garments(&self) -> GarmentMessage {
+        let mut all = GarmentMessage { vertices: Vec::new(), triangles: Vec::new() };
+        for (g, garment) in self.cell.garments().iter().enumerate() {
+            let offset = all.vertices.len() as u32;
+            all.vertices.extend(self.cell.vertices(g));
+            let triangles = garment.placed.mesh.triangles.iter();
+            all.triangles.extend(triangles.map(|t| t.map(|i| offset + i as u32)));
+        }
+        all
+    }
+
     fn send_states(&self, out: &mut Outbox) {
         let arm = self.cell.arm_reading();
         let refused = self.gate.refused.clone();
@@ -292,6 +313,10 @@ impl SimStage {
         };
         let (m, p) = outcome_message(&outcome);
         out.send("outcome", m, p);
+        if self.frames % GARMENT_EVERY == 1 {
+            let (m, p) = garment_message(&self.garments(), self.cell.time());
+            out.send("garment", m, p);
+        }
         let line = match (g.held_vertices, hung) {
             (_, true) => "a garment hangs on the peg".to_string(),
             (0, false) if on_rod > 0 => format!("nothing held; {on_rod} vertices on the rod, not resting yet"),

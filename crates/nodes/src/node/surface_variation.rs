@@ -10,7 +10,7 @@ use garmentflow_types::CameraModel;
 
 use crate::args::{CameraArg, ProfileArg};
 use crate::join::{FrameJoin, Received};
-use crate::message::{self, frame_id, frame_metadata, no_grasp};
+use crate::message::{self, frame_id, frame_metadata, no_grasp, CloudMessage};
 use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage};
 
 /// The node's declaration.
@@ -34,11 +34,18 @@ impl Node for SurfaceVariationNode {
         Port { name: "region", payload: "UInt8 W×H", about: "the clustered region" },
         Port { name: "centre", payload: "UInt32 [u, v]", about: "the skeleton's centre" },
     ];
-    const OUTPUTS: &'static [Port] = &[Port {
-        name: "grasp_region",
-        payload: "Float64 (1 + n) × 3",
-        about: "the grasp point then its n neighbours, camera frame; `strategy`, `surface_variation`, `cloud_points`",
-    }];
+    const OUTPUTS: &'static [Port] = &[
+        Port {
+            name: "grasp_region",
+            payload: "Float64 (1 + n) × 3",
+            about: "the grasp point then its n neighbours, camera frame; `strategy`, `surface_variation`, `cloud_points`",
+        },
+        Port {
+            name: "cloud",
+            payload: "Float64 M × 3",
+            about: "the filtered cloud, camera frame, when a point was chosen (for the visual log); `candidates`, `neighbourhood`, `chosen`, `neighbourhood_size`",
+        },
+    ];
     type Args = SurfaceVariationArgs;
 
     fn build(args: SurfaceVariationArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
@@ -113,6 +120,15 @@ impl Stage for SurfaceVariation {
                 m.insert("surface_variation".into(), Parameter::Float(chosen.surface_variation));
                 m.insert("cloud_points".into(), Parameter::Integer(cloud.points.len() as i64));
                 out.send("grasp_region", m, Payload::F64(values));
+                let seen = CloudMessage {
+                    points: cloud.points.iter().map(|p| [p.x, p.y, p.z]).collect(),
+                    candidates: cloud.candidates.clone(),
+                    neighbourhood: chosen.neighbourhood,
+                    chosen: chosen.index,
+                    neighbourhood_size: self.params.neighbourhood,
+                };
+                let (m, payload) = message::cloud_message(&seen, &depth.metadata);
+                out.send("cloud", m, payload);
             }
         }
         Ok(())

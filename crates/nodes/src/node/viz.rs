@@ -1,23 +1,29 @@
 //! The `viz` node: everything the cell sees, decides and does, into a rerun recording
-//! ([`garmentflow_viz::CellLog`]): camera frames, masks, the skeleton centre, grasp poses, the
-//! tool pose from the arm's joints, the gripper, the tree's status and the simulated outcome.
+//! ([`garmentflow_viz::CellLog`]): the depth and RGB of every frame the perception used, its mask,
+//! kept region, skeleton and centre, the cloud coloured by surface variation with the candidates
+//! and the chosen neighbourhood, grasp poses, the arm as a transform tree from its joints, the
+//! gripper, the garment's mesh (simulated cell), the tree's phase, active leaves and status, and
+//! the simulated outcome. The recording opens with a default layout (`garmentflow_viz::blueprint`).
 //!
-//! Images are heavy (a 640×480 depth + RGB + masks frame is ~2 MB before compression), so only
-//! every `image_every`-th camera frame's images and masks are logged; poses, states and status
-//! lines are logged as they come, text only when it changes.
+//! A frame the perception used is one whose mask came back from the segmenter (a camera faster
+//! than the segmenter has frames nobody used); its images are logged when the mask arrives, from
+//! the recent frames kept here. `viz_every` thins them: the images of every n-th used frame
+//! (1, the default: all). Poses, states and status lines are logged as they come, text only when
+//! it changes.
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_config::hardware::RobotSettings;
+use garmentflow_surface_variation::CloudIndex;
 use garmentflow_types::CameraModel;
 use garmentflow_viz::CellLog;
-use nalgebra::{Point3, Translation3};
+use nalgebra::{Point3, Translation3, Vector3};
 
 use crate::args::{CameraArg, RobotArg};
-use crate::message::cell::{read_gripper_state, read_outcome, read_robot_state, read_status};
-use crate::message::{self, bytes, frame_id, integer, no_grasp, read_grasp_pose, GraspPoseMessage};
+use crate::message::cell::{read_garment, read_gripper_state, read_outcome, read_robot_state, read_status};
+use crate::message::{self, bytes, frame_id, integer, no_grasp, read_cloud, read_grasp_pose, GraspPoseMessage};
 use crate::runtime::{BuildContext, Launch, Node, Outbox, Port, Stage};
 
 /// The node's declaration.
@@ -29,8 +35,8 @@ pub struct VizArgs {
     /// The rerun recording to write (.rrd) or a viewer to stream to (rerun+http://...).
     #[arg(long, env = "GARMENTFLOW_VIZ", default_value = "out/cell.rrd")]
     viz: String,
-    /// Log the images of every n-th camera frame.
-    #[arg(long, env = "GARMENTFLOW_VIZ_EVERY", default_value_t = 5)]
+    /// Log the images of every n-th frame the perception used (1: every one).
+    #[arg(long, env = "GARMENTFLOW_VIZ_EVERY", default_value_t = 1)]
     viz_every: u64,
     #[command(flatten)]
     camera: CameraArg,
@@ -42,15 +48,18 @@ impl Node for VizNode {
     const NAME: &'static str = "viz";
     const ABOUT: &'static str = "The visual log: whichever of its inputs the dataflow wires, into a rerun recording.";
     const INPUTS: &'static [Port] = &[
-        Port { name: "depth", payload: "UInt16 W×H", about: "every n-th frame's depth image" },
+        Port { name: "depth", payload: "UInt16 W×H", about: "the camera's depth, kept until the perception has used the frame" },
         Port { name: "image", payload: "UInt8 W×H×3", about: "and its RGB image" },
-        Port { name: "mask", payload: "UInt8 W×H", about: "the segmented region of the logged frames" },
+        Port { name: "mask", payload: "UInt8 W×H", about: "the segmented region: its frame's images are logged with it" },
         Port { name: "region", payload: "UInt8 W×H", about: "the clustered region of the logged frames" },
+        Port { name: "skeleton", payload: "UInt8 W×H", about: "the region's skeleton of the logged frames" },
         Port { name: "centre", payload: "UInt32 [u, v]", about: "the skeleton's centre of the logged frames" },
+        Port { name: "cloud", payload: "Float64 M × 3", about: "the filtered cloud, coloured here by surface variation" },
         Port { name: "grasp_pose", payload: "Float64 [x, y, z, qx, qy, qz, qw]", about: "every grasp and pre-grasp" },
-        Port { name: "robot_state", payload: "Float64 [q1 … q6]", about: "the tool pose from the joints" },
+        Port { name: "robot_state", payload: "Float64 [q1 … q6]", about: "the arm's joint frames and tool pose" },
         Port { name: "gripper_state", payload: "Float64 [width]", about: "the fingers' opening" },
-        Port { name: "status", payload: "UInt8, empty", about: "the tree's status line, when it changes" },
+        Port { name: "garment", payload: "Float64 V × 3", about: "the simulated garments' mesh" },
+        Port { name: "status", payload: "UInt8, empty", about: "the tree's phase, active leaves and status line, when they change" },
         Port { name: "outcome", payload: "UInt8, empty", about: "the physics' account, when it changes" },
     ];
     const OUTPUTS: &'static [Port] = &[];
@@ -71,17 +80,31 @@ impl Node for VizNode {
     }
 }
 
-/// Frames whose images were logged, remembered so that their masks are logged too.
+/// Recent camera frames kept for the perception to use (a few frames' worth of its latency).
 const REMEMBERED: usize = 16;
+
+/// A recent camera frame: its number on the log's `frame` sequence, capture time and images.
+struct CameraFrame {
+    id: String,
+    number: i64,
+    timestamp_ns: i64,
+    depth: Option<(MetadataParameters, DoraArray)>,
+    image: Option<(MetadataParameters, DoraArray)>,
+    /// Its images are in the log.
+    logged: bool,
+}
 
 /// The viz node's stage.
 pub struct VizStage {
     log: CellLog,
     robot: RobotSettings,
     image_every: u64,
-    frames: u64,
-    current: String,
-    logged_frames: VecDeque<String>,
+    /// Camera frames seen, and frames the perception used.
+    frames: i64,
+    used: u64,
+    recent: VecDeque<CameraFrame>,
+    phase: String,
+    active: Vec<String>,
     status: String,
     outcome: String,
 }
@@ -99,32 +122,75 @@ impl VizStage {
             robot,
             image_every,
             frames: 0,
-            current: String::new(),
-            logged_frames: VecDeque::new(),
+            used: 0,
+            recent: VecDeque::new(),
+            phase: String::new(),
+            active: Vec::new(),
             status: String::new(),
             outcome: String::new(),
         })
     }
 
-    /// Moves to the frame of `meta` if it is a new one; true if this frame's images are logged.
-    fn frame(&mut self, meta: &MetadataParameters) -> eyre::Result<bool> {
+    /// The kept frame of `meta`, a new one (the log moved on to it) if unseen.
+    fn camera_frame(&mut self, meta: &MetadataParameters) -> eyre::Result<&mut CameraFrame> {
         let id = frame_id(meta)?;
-        if id != self.current {
-            self.frames += 1;
-            self.log.at_frame(integer(meta, message::TIMESTAMP).unwrap_or(0));
-            if (self.frames - 1).is_multiple_of(self.image_every) {
-                self.logged_frames.push_back(id.clone());
-                if self.logged_frames.len() > REMEMBERED {
-                    self.logged_frames.pop_front();
-                }
-            }
-            self.current = id;
+        if let Some(k) = self.recent.iter().position(|f| f.id == id) {
+            return Ok(&mut self.recent[k]);
         }
-        Ok(self.logged_frames.back() == Some(&self.current))
+        self.frames += 1;
+        let timestamp_ns = integer(meta, message::TIMESTAMP).unwrap_or(0);
+        self.log.at_frame(self.frames, timestamp_ns);
+        if self.recent.len() == REMEMBERED {
+            self.recent.pop_front();
+        }
+        let frame = CameraFrame { id, number: self.frames, timestamp_ns, depth: None, image: None, logged: false };
+        self.recent.push_back(frame);
+        Ok(self.recent.back_mut().expect("just pushed"))
     }
 
-    fn was_logged(&self, meta: &MetadataParameters) -> bool {
-        frame_id(meta).is_ok_and(|id| self.logged_frames.contains(&id))
+    /// Logs with the log at the kept, logged frame of `meta` (then back at the latest): false,
+    /// nothing logged, when that frame's images were not logged.
+    fn at_logged_frame(
+        &mut self,
+        meta: &MetadataParameters,
+        f: impl FnOnce(&mut CellLog) -> eyre::Result<()>,
+    ) -> eyre::Result<bool> {
+        let Ok(id) = frame_id(meta) else { return Ok(false) };
+        let Some(frame) = self.recent.iter().find(|f| f.id == id && f.logged) else { return Ok(false) };
+        self.log.at_frame(frame.number, frame.timestamp_ns);
+        let done = f(&mut self.log);
+        if let Some(latest) = self.recent.back() {
+            self.log.at_frame(latest.number, latest.timestamp_ns);
+        }
+        done.map(|()| true)
+    }
+
+    /// The perception used the frame of `meta` (its mask came): log its images unless thinned.
+    fn used_frame(&mut self, meta: &MetadataParameters) -> eyre::Result<()> {
+        self.used += 1;
+        if !(self.used - 1).is_multiple_of(self.image_every) {
+            return Ok(());
+        }
+        let Ok(id) = frame_id(meta) else { return Ok(()) };
+        let Some(frame) = self.recent.iter_mut().find(|f| f.id == id) else { return Ok(()) };
+        frame.logged = true;
+        let (depth, image) = (frame.depth.clone(), frame.image.clone());
+        self.at_logged_frame(meta, |log| {
+            if let Some((m, data)) = &depth {
+                let d = message::read_depth(m, data)?;
+                let scale = match m.get(message::DEPTH_SCALE) {
+                    Some(Parameter::Float(s)) if *s > 0.0 => *s,
+                    _ => garmentflow_types::camera::DEFAULT_DEPTH_SCALE,
+                };
+                log.depth(d.width, d.height, &d.data, scale)?;
+            }
+            if let Some((m, data)) = &image {
+                let (w, h) = message::size(m)?;
+                log.rgb(w, h, bytes(data, "image")?)?;
+            }
+            Ok(())
+        })?;
+        Ok(())
     }
 
     fn outcome_line(meta: &MetadataParameters) -> String {
@@ -148,32 +214,43 @@ impl Stage for VizStage {
         _out: &mut Outbox,
     ) -> eyre::Result<()> {
         match id {
-            "depth" => {
-                if self.frame(meta)? {
-                    let depth = message::read_depth(meta, data)?;
-                    let scale = match meta.get(message::DEPTH_SCALE) {
-                        Some(Parameter::Float(s)) if *s > 0.0 => *s,
-                        _ => garmentflow_types::camera::DEFAULT_DEPTH_SCALE,
-                    };
-                    self.log.depth(depth.width, depth.height, &depth.data, scale)?;
+            "depth" => self.camera_frame(meta)?.depth = Some((meta.clone(), data.clone())),
+            "image" => self.camera_frame(meta)?.image = Some((meta.clone(), data.clone())),
+            "mask" => {
+                self.used_frame(meta)?;
+                if no_grasp(meta).is_none() {
+                    let (w, h) = message::size(meta)?;
+                    let mask = bytes(data, id)?;
+                    self.at_logged_frame(meta, |log| Ok(log.mask("mask", w, h, mask)?))?;
                 }
             }
-            "image" => {
-                if self.frame(meta)? {
+            "region" | "skeleton" => {
+                if no_grasp(meta).is_none() {
                     let (w, h) = message::size(meta)?;
-                    self.log.rgb(w, h, bytes(data, "image")?)?;
-                }
-            }
-            "mask" | "region" => {
-                if no_grasp(meta).is_none() && self.was_logged(meta) {
-                    let (w, h) = message::size(meta)?;
-                    self.log.mask(id, w, h, bytes(data, id)?)?;
+                    let mask = bytes(data, id)?;
+                    self.at_logged_frame(meta, |log| Ok(log.mask(id, w, h, mask)?))?;
                 }
             }
             "centre" => {
-                if no_grasp(meta).is_none() && self.was_logged(meta) {
+                if no_grasp(meta).is_none() {
                     let c = message::read_centre(data)?;
-                    self.log.centre(c.u as f32, c.v as f32)?;
+                    self.at_logged_frame(meta, |log| Ok(log.centre(c.u as f32, c.v as f32)?))?;
+                }
+            }
+            "cloud" => {
+                // Surface variation of every point, for the colours: the node computed it for
+                // the candidates only, so the work is done here, for the logged frames alone.
+                let logged = frame_id(meta).is_ok_and(|f| self.recent.iter().any(|r| r.id == f && r.logged));
+                if logged {
+                    let cloud = read_cloud(meta, data)?;
+                    let points: Vec<Vector3<f64>> = cloud.points.iter().map(|p| Vector3::new(p[0], p[1], p[2])).collect();
+                    let index = CloudIndex::new(&points);
+                    let sv: Vec<f64> = (0..points.len() as u32)
+                        .map(|i| index.score(i, cloud.neighbourhood_size).surface_variation)
+                        .collect();
+                    self.at_logged_frame(meta, |log| {
+                        Ok(log.cloud(&cloud.points, &sv, &cloud.candidates, &cloud.neighbourhood, cloud.chosen)?)
+                    })?;
                 }
             }
             "grasp_pose" => {
@@ -183,13 +260,26 @@ impl Stage for VizStage {
             }
             "robot_state" => {
                 let joints = read_robot_state(meta, data)?.joints;
-                let flange = self.robot.envelope.arm.forward(&joints);
-                let tool = flange * Translation3::new(0.0, 0.0, self.robot.envelope.tool_length);
+                let arm = &self.robot.envelope.arm;
+                let tool = arm.forward(&joints) * Translation3::new(0.0, 0.0, self.robot.envelope.tool_length);
+                self.log.arm(&arm.frames(&joints))?;
                 self.log.tool(&tool, &joints)?;
             }
             "gripper_state" => self.log.gripper(read_gripper_state(meta, data)?.width)?,
+            "garment" => {
+                let garment = read_garment(meta, data)?;
+                self.log.garment(&garment.vertices, &garment.triangles)?;
+            }
             "status" => {
                 let status = read_status(meta);
+                if status.phase != self.phase {
+                    self.log.phase(&status.phase)?;
+                    self.phase = status.phase.clone();
+                }
+                if status.active != self.active && !status.active.is_empty() {
+                    self.log.text("tree/active", &status.active.join(", "), false)?;
+                }
+                self.active = status.active.clone();
                 let line = status.line();
                 if line != self.status {
                     self.log.text("tree/status", &line, status.phase == "failed")?;
