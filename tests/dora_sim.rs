@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use dora_node_api::Parameter;
-use garmentflow_nodes::control::{ControlClient, Request, StageWatch};
+use garmentflow_nodes::control::{ControlClient, Request, StageWatch, TapWatch};
 use garmentflow_nodes::recording::read_recording;
 use garmentflow_nodes::runtime::StageReport;
 use support::{in_order, repo, run_dora_in_cell, sim_nodes, visited, write_with_recorder};
@@ -228,6 +228,26 @@ fn switch_then_stop(cell: &str) -> Result<(u64, Vec<StageReport>), String> {
     let ask = |r: Request| client.request(r, Duration::from_secs(5)).map_err(|e| e.to_string());
     let plane = ask(Request::Status)?.status.plane;
     let stages = StageWatch::open(&plane).map_err(|e| e.to_string())?;
+    // The taps: the latest depth frame and mask, read in place, and written by the CLI.
+    for (name, bytes_per_pixel) in [("depth", 2), ("mask", 1)] {
+        let tap = TapWatch::open(&plane, name).map_err(|e| e.to_string())?;
+        let seen = tap.next(Duration::from_secs(5), |f| (f.frame_id.to_string(), f.width, f.height, f.bytes_per_pixel));
+        match seen.map_err(|e| e.to_string())? {
+            Some((id, 640, 480, b)) if b == bytes_per_pixel && id.starts_with("sim") => {}
+            other => return Err(format!("the {name} tap showed {other:?}")),
+        }
+    }
+    let png = std::env::temp_dir().join(format!("gf-tap-{}.png", std::process::id()));
+    let cli = std::process::Command::new(env!("CARGO_BIN_EXE_garmentflow"))
+        .args(["cell", "tap", "depth", "--cell", cell, "-o"])
+        .arg(&png)
+        .output()
+        .map_err(|e| e.to_string())?;
+    let decoded = garmentflow_types::png_io::read_png(&png).map_err(|e| e.to_string())?;
+    let _ = std::fs::remove_file(&png);
+    if !cli.status.success() || (decoded.width, decoded.height) != (640, 480) {
+        return Err(format!("cell tap depth: {}", String::from_utf8_lossy(&cli.stderr)));
+    }
     let path = repo().join("config/regions/waistband.yaml").display().to_string();
     let reply = ask(Request::Profile { path: path.clone() })?;
     if !reply.ok || reply.status.profile.as_deref() != Some(path.as_str()) {

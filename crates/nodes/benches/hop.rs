@@ -5,6 +5,7 @@
 //! * iceoryx2: a publish-subscribe hop through shared memory between two threads (the same
 //!   mechanism as between processes), woken by an event; measured as a round trip, the frame one
 //!   way and an 8-byte acknowledgement back;
+//! * a tap: the frame onto the cell's depth tap, as the segmenter shows every input it gets;
 //! * dora: not here (it needs the daemon) — `garmentflow latency` reads each hop from a recorded
 //!   dataflow's `sent_ns` stamps (see the README).
 
@@ -117,5 +118,21 @@ fn control_status(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, in_process, iceoryx2_hop, control_status);
+/// A segmenter's depth input onto the cell's tap (`garmentflow cell tap depth`): the frame
+/// copied into a shared-memory sample, what every tapped frame costs its node.
+fn depth_tap(c: &mut Criterion) {
+    use dora_node_api::{MetadataParameters, Parameter};
+    use garmentflow_nodes::control::NodePlane;
+    use garmentflow_nodes::runtime::CellPlane;
+    let cell = format!("bench-tap-{}", std::process::id());
+    let mut plane = NodePlane::open(&cell, None).expect("the plane opens");
+    let mut meta = MetadataParameters::new();
+    meta.insert("width".into(), Parameter::Integer(WIDTH as i64));
+    meta.insert("height".into(), Parameter::Integer(HEIGHT as i64));
+    meta.insert("frame_id".into(), Parameter::String("sim000001".into()));
+    let array = Payload::U16(frame()).into_arrow();
+    c.bench_function("depth frame onto its tap (iceoryx2 sample)", |b| b.iter(|| plane.tap("depth", &meta, &array)));
+}
+
+criterion_group!(benches, in_process, iceoryx2_hop, control_status, depth_tap);
 criterion_main!(benches);

@@ -13,6 +13,7 @@
 //! | `garmentflow/<cell>/status` | publish-subscribe | JSON [`CellStatus`], on every change and every second |
 //! | `garmentflow/<plane>/orders` | publish-subscribe, history 1 | JSON orders to every node of the dataflow: the region profile, whether to end ([`NodePlane`]) |
 //! | `garmentflow/<plane>/stages` | publish-subscribe, a publisher per node | JSON [`StageReport`]: each node's rate and handling time, every second ([`StageWatch`]) |
+//! | `garmentflow/<plane>/tap/<input>` | publish-subscribe, history 1 | the latest frame of a tapped input — `depth` (the segmenter's), `mask` (the clusterer's) — read in place ([`TapWatch`], [`TapFrame`]) |
 //!
 //! The server runs on its own thread (iceoryx2 ports stay on the thread that made them), so a
 //! `status` is answered at once from the latest snapshot; a command is handed to the executive,
@@ -34,6 +35,8 @@ use std::time::{Duration, Instant};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use serde::{Deserialize, Serialize};
+
+use dora_node_api::{DoraArray, MetadataParameters};
 
 use crate::runtime::{CellOrder, CellPlane, StageReport};
 
@@ -651,6 +654,10 @@ pub struct NodePlane {
     subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
     reports: iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>,
     followed: Orders,
+    /// A publisher per tapped input, made at its first frame (sized by it); `None` where it
+    /// could not be made (said once, not at every frame).
+    taps: Vec<(String, Option<iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>>)>,
+    tap_buffer: Vec<u8>,
 }
 
 impl NodePlane {
@@ -667,11 +674,188 @@ impl NodePlane {
             .initial_max_slice_len(MAX_REPORT)
             .create()
             .map_err(|e| ipc(&plane, "stage publisher")(&e))?;
-        Ok(Self { plane, _node: node, subscriber, reports, followed: Orders::default() })
+        Ok(Self {
+            plane,
+            _node: node,
+            subscriber,
+            reports,
+            followed: Orders::default(),
+            taps: Vec::new(),
+            tap_buffer: Vec::new(),
+        })
+    }
+
+    fn tap_publisher(
+        &mut self,
+        name: &str,
+        len: usize,
+    ) -> Option<&iceoryx2::port::publisher::Publisher<ipc::Service, [u8], ()>> {
+        if let Some(k) = self.taps.iter().position(|(n, _)| n == name) {
+            return self.taps[k].1.as_ref();
+        }
+        let made = tap_service(&self._node, &self.plane, name).and_then(|service| {
+            service
+                .publisher_builder()
+                .initial_max_slice_len(len)
+                // A larger frame later (another camera mode) gets a larger chunk, not a refusal.
+                .allocation_strategy(AllocationStrategy::PowerOfTwo)
+                .create()
+                .map_err(|e| ipc(&self.plane, "tap publisher")(&e))
+        });
+        if let Err(e) = &made {
+            eprintln!("warning: tap `{name}` on `{}`: {e}", self.plane);
+        }
+        self.taps.push((name.to_string(), made.ok()));
+        self.taps.last().and_then(|(_, p)| p.as_ref())
+    }
+}
+
+/// A tapped frame's header, before its pixels: width, height, bytes per pixel and the frame id's
+/// length (u32 little-endian each), then the frame id (UTF-8, at most [`TAP_FRAME_ID`] bytes).
+const TAP_HEADER: usize = 16 + TAP_FRAME_ID;
+/// The longest frame id a tap carries (a longer one is cut at a character boundary).
+const TAP_FRAME_ID: usize = 48;
+/// The largest frame a tap publishes, bytes (a 1280×720 depth frame is 1.8 MB).
+const MAX_TAP: usize = 8 << 20;
+
+/// A tapped frame, borrowed from the shared memory it was published in (no copy).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TapFrame<'a> {
+    /// Its frame id.
+    pub frame_id: &'a str,
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// 1 (a mask, 0 / 255) or 2 (raw depth, little-endian UInt16).
+    pub bytes_per_pixel: u32,
+    /// Row-major pixels, `width × height × bytes_per_pixel` bytes.
+    pub pixels: &'a [u8],
+}
+
+impl<'a> TapFrame<'a> {
+    /// Reads a tap's payload; `None` unless it is a whole frame of the size its header says.
+    pub fn parse(payload: &'a [u8]) -> Option<Self> {
+        let word = |k: usize| payload.get(4 * k..4 * k + 4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+        let (width, height, bytes_per_pixel, id_len) = (word(0)?, word(1)?, word(2)?, word(3)? as usize);
+        let frame_id = std::str::from_utf8(payload.get(16..16 + id_len.min(TAP_FRAME_ID))?).ok()?;
+        let len = (width as usize).checked_mul(height as usize)?.checked_mul(bytes_per_pixel as usize)?;
+        let pixels = payload.get(TAP_HEADER..)?.get(..len)?;
+        ((1..=2).contains(&bytes_per_pixel) && payload.len() == TAP_HEADER + len).then_some(Self {
+            frame_id,
+            width,
+            height,
+            bytes_per_pixel,
+            pixels,
+        })
+    }
+
+    /// The depth values of a 2-byte frame (`None` for a mask).
+    pub fn depth(&self) -> Option<Vec<u16>> {
+        (self.bytes_per_pixel == 2)
+            .then(|| self.pixels.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]])).collect())
+    }
+}
+
+/// Writes a tap's header for a frame into the first [`TAP_HEADER`] bytes of `out`.
+fn write_tap_header(out: &mut [u8], frame_id: &str, width: u32, height: u32, bytes_per_pixel: u32) {
+    let mut cut = frame_id.len().min(TAP_FRAME_ID);
+    while !frame_id.is_char_boundary(cut) {
+        cut -= 1;
+    }
+    for (k, v) in [width, height, bytes_per_pixel, cut as u32].into_iter().enumerate() {
+        out[4 * k..4 * k + 4].copy_from_slice(&v.to_le_bytes());
+    }
+    out[16..16 + cut].copy_from_slice(&frame_id.as_bytes()[..cut]);
+    out[16 + cut..TAP_HEADER].fill(0);
+}
+
+/// The tap service `name` of `plane`: one publisher, the latest frame kept for late readers.
+fn tap_service(node: &Node<ipc::Service>, plane: &str, name: &str) -> Result<StatusService, ControlError> {
+    node.service_builder(&service_name(plane, &format!("tap/{name}"))?)
+        .publish_subscribe::<[u8]>()
+        .max_publishers(1)
+        .max_subscribers(4)
+        .max_nodes(8)
+        .history_size(1)
+        .subscriber_max_buffer_size(1)
+        .subscriber_max_borrowed_samples(1)
+        .open_or_create()
+        .map_err(|e| ipc(plane, "tap service")(&e))
+}
+
+/// A reader of one of a running cell's taps: the latest frame of a tapped input, in place.
+pub struct TapWatch {
+    plane: String,
+    _node: Node<ipc::Service>,
+    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
+}
+
+impl TapWatch {
+    /// Subscribes to tap `name` (`depth`, `mask`) on `plane` (a running cell's
+    /// [`CellStatus::plane`]); the latest frame published before is delivered too.
+    pub fn open(plane: &str, name: &str) -> Result<Self, ControlError> {
+        check_cell_name(plane)?;
+        let node = iceoryx2_node(plane)?;
+        let subscriber = tap_service(&node, plane, name)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| ipc(plane, "tap subscriber")(&e))?;
+        Ok(Self { plane: plane.into(), _node: node, subscriber })
+    }
+
+    /// Waits up to `timeout` for the next frame and hands it to `read` where it lies in shared
+    /// memory; `None` when none came (or none that is a frame).
+    pub fn next<R>(&self, timeout: Duration, read: impl FnOnce(TapFrame<'_>) -> R) -> Result<Option<R>, ControlError> {
+        let start = Instant::now();
+        loop {
+            if let Some(sample) = self.subscriber.receive().map_err(|e| ipc(&self.plane, "tap receive")(&e))? {
+                return Ok(TapFrame::parse(sample.payload()).map(read));
+            }
+            if start.elapsed() >= timeout {
+                return Ok(None);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
     }
 }
 
 impl CellPlane for NodePlane {
+    fn tap(&mut self, name: &str, metadata: &MetadataParameters, data: &DoraArray) {
+        let (Ok((w, h)), Ok(frame)) = (crate::message::size(metadata), crate::message::frame_id(metadata)) else {
+            return;
+        };
+        let pixels = w as usize * h as usize;
+        let (bytes, depth) = (<&[u8]>::try_from(data).ok(), <&[u16]>::try_from(data).ok());
+        let bytes_per_pixel = match (bytes, depth) {
+            (Some(b), _) if b.len() == pixels => 1,
+            (_, Some(d)) if d.len() == pixels => 2,
+            _ => return,
+        };
+        let len = TAP_HEADER + pixels * bytes_per_pixel;
+        if len > MAX_TAP {
+            return;
+        }
+        // The frame as the tap carries it, in a buffer kept between frames, then one copy into
+        // the shared-memory sample (a byte-wise write into the sample itself was 1.3 ms here).
+        let mut buffer = std::mem::take(&mut self.tap_buffer);
+        buffer.clear();
+        buffer.resize(TAP_HEADER, 0);
+        write_tap_header(&mut buffer, &frame, w, h, bytes_per_pixel as u32);
+        match (bytes, depth) {
+            (Some(b), _) if bytes_per_pixel == 1 => buffer.extend_from_slice(b),
+            (_, Some(d)) => buffer.extend(d.iter().flat_map(|v| v.to_le_bytes())),
+            _ => {}
+        }
+        if let Some(publisher) = self.tap_publisher(name, len) {
+            // A frame nobody reads is no error.
+            if let Ok(sample) = publisher.loan_slice_uninit(len) {
+                let _ = sample.write_from_slice(&buffer).send();
+            }
+        }
+        self.tap_buffer = buffer;
+    }
+
     fn report(&mut self, report: &StageReport) {
         let bytes = serde_json::to_vec(report).expect("a report serialises");
         if bytes.len() > MAX_REPORT {
@@ -684,6 +868,10 @@ impl CellPlane for NodePlane {
     }
 
     fn poll(&mut self) -> Vec<CellOrder> {
+        // A viewer that subscribed since gets each tap's latest frame (the history) now.
+        for publisher in self.taps.iter().filter_map(|(_, p)| p.as_ref()) {
+            let _ = publisher.update_connections();
+        }
         let mut given = Vec::new();
         loop {
             let sample = match self.subscriber.receive() {
@@ -946,6 +1134,41 @@ mod tests {
             }
             std::thread::sleep(Duration::from_millis(10));
         }
+    }
+
+    #[test]
+    fn a_tapped_frame_is_read_in_place_by_a_viewer_that_joins_later() {
+        use dora_node_api::Parameter;
+        let cell = unique("taps");
+        let mut node = NodePlane::open(&cell, Some("flow-t")).unwrap();
+        let plane = plane_of(&cell, Some("flow-t"));
+        let mut meta = MetadataParameters::new();
+        meta.insert(crate::message::WIDTH.into(), Parameter::Integer(4));
+        meta.insert(crate::message::HEIGHT.into(), Parameter::Integer(3));
+        meta.insert(crate::message::FRAME_ID.into(), Parameter::String("sim000042".into()));
+        let depth: Vec<u16> = (0..12).map(|v| 700 + v).collect();
+        node.tap("depth", &meta, &crate::runtime::Payload::U16(depth.clone()).into_arrow());
+        // The viewer joins after the frame went out: the tap kept it, and hands it over at the
+        // node's next look at its plane.
+        let viewer = TapWatch::open(&plane, "depth").unwrap();
+        node.poll();
+        let seen = viewer
+            .next(Duration::from_secs(5), |f| (f.frame_id.to_string(), f.width, f.height, f.bytes_per_pixel, f.depth()))
+            .unwrap();
+        assert_eq!(seen, Some(("sim000042".into(), 4, 3, 2, Some(depth))));
+        // A mask on its own tap; a frame whose size its metadata contradicts is not shown.
+        let mask_viewer = TapWatch::open(&plane, "mask").unwrap();
+        node.tap(
+            "mask",
+            &meta,
+            &crate::runtime::Payload::U8(vec![0, 255, 0, 255, 0, 0, 0, 0, 255, 255, 0, 0]).into_arrow(),
+        );
+        node.tap("mask", &meta, &crate::runtime::Payload::U8(vec![255; 5]).into_arrow());
+        let mask = mask_viewer.next(Duration::from_secs(5), |f| f.pixels.to_vec()).unwrap();
+        assert_eq!(mask.as_deref(), Some(&[0, 255, 0, 255, 0, 0, 0, 0, 255, 255, 0, 0][..]));
+        assert_eq!(mask_viewer.next(Duration::from_millis(200), |_| ()).unwrap(), None, "the bad frame was shown");
+        // A payload that is not a whole frame does not parse.
+        assert_eq!(TapFrame::parse(&[1, 0, 0, 0]), None);
     }
 
     #[test]

@@ -41,6 +41,13 @@ pub trait Stage {
     fn switch_profile(&mut self, _profile: &RegionProfile) -> eyre::Result<bool> {
         Ok(false)
     }
+
+    /// The image inputs (UInt8 or UInt16, `width` × `height` in their metadata) whose latest
+    /// frame the node shows on its cell's taps, for a viewer to read in place
+    /// (`garmentflow cell tap`); none by default.
+    fn taps(&self) -> &'static [&'static str] {
+        &[]
+    }
 }
 
 /// What the cell's operator orders every node of the running dataflow to do (sent over the
@@ -62,6 +69,9 @@ pub trait CellPlane {
     fn poll(&mut self) -> Vec<CellOrder>;
     /// Publishes how the stage did over the last period (what `garmentflow monitor` shows).
     fn report(&mut self, report: &StageReport);
+    /// Shows input `name`'s frame on its tap (see [`Stage::taps`]): an image of the size its
+    /// metadata says, else nothing; no taps by default.
+    fn tap(&mut self, _name: &str, _metadata: &MetadataParameters, _data: &DoraArray) {}
 }
 
 /// How a stage did over one report period: its rate and how long it took per input.
@@ -617,6 +627,9 @@ pub fn run_stage(
         match event {
             Event::Input { id, metadata, data } => {
                 let started = std::time::Instant::now();
+                if let Some(plane) = plane.as_mut().filter(|_| stage.taps().contains(&id.as_str())) {
+                    plane.tap(id.as_str(), &metadata.parameters, &data);
+                }
                 let handled = stage.on_input(id.as_str(), &metadata.parameters, &data, &mut out);
                 if let Err(e) = &handled {
                     eprintln!("warning: {} input `{id}`: {e:#}", node.id());

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Args, Subcommand};
-use garmentflow_nodes::control::{ControlClient, Request, StatusWatch, DEFAULT_CELL, STATUS_HEARTBEAT};
+use garmentflow_nodes::control::{ControlClient, Request, StatusWatch, TapWatch, DEFAULT_CELL, STATUS_HEARTBEAT};
 
 /// Arguments of `garmentflow cell`.
 #[derive(Args)]
@@ -49,12 +49,24 @@ enum CellAction {
     /// Print the status each time it changes (one JSON line each with `--json`) until the task
     /// ends, or the cell goes silent.
     Watch,
+    /// The latest frame of one of the cell's taps, read in place from shared memory: `depth`
+    /// (the segmenter's input) or `mask` (the segmenter's output, as the clusterer got it).
+    /// Prints its frame id and size; `-o` writes it as a PNG (16-bit depth, 8-bit mask).
+    Tap {
+        /// `depth` or `mask`.
+        #[arg(value_parser = ["depth", "mask"])]
+        name: String,
+        /// Write the frame here (PNG; folders created).
+        #[arg(short, long)]
+        output: Option<std::path::PathBuf>,
+    },
 }
 
 /// Runs `garmentflow cell`; exit 1 when the cell cannot be reached, 2 when it refused.
 pub fn run(args: &CellArgs) -> ExitCode {
     let request = match &args.action {
         CellAction::Watch => return watch(args),
+        CellAction::Tap { name, output } => return tap(args, name, output.as_deref()),
         CellAction::Status => Request::Status,
         CellAction::Pause => Request::Pause,
         CellAction::Resume => Request::Resume,
@@ -99,6 +111,50 @@ pub fn run(args: &CellArgs) -> ExitCode {
             eprintln!("error: cell `{}` refused `{}`", args.cell, request.as_str());
         }
         ExitCode::from(2)
+    }
+}
+
+/// `garmentflow cell tap`: exit 0 with a frame, 1 when the cell cannot be reached or shows none.
+fn tap(args: &CellArgs, name: &str, output: Option<&std::path::Path>) -> ExitCode {
+    let timeout = Duration::from_millis(args.timeout_ms);
+    let frame = ControlClient::connect(&args.cell)
+        .and_then(|client| client.request(Request::Status, timeout))
+        .and_then(|reply| TapWatch::open(&reply.status.plane, name))
+        .and_then(|watch| {
+            watch.next(timeout, |f| {
+                let line = format!("frame {}: {}×{} {name}", f.frame_id, f.width, f.height);
+                let written = output.map(|path| {
+                    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                        let _ = std::fs::create_dir_all(dir);
+                    }
+                    match f.depth() {
+                        Some(depth) => garmentflow_types::png_io::write_gray16(path, f.width, f.height, &depth),
+                        None => garmentflow_types::png_io::write_gray8(path, f.width, f.height, f.pixels),
+                    }
+                });
+                (line, written)
+            })
+        });
+    match frame {
+        Ok(Some((line, written))) => {
+            match (written, output) {
+                (Some(Err(e)), _) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+                (Some(Ok(())), Some(path)) => println!("{line} → {}", path.display()),
+                _ => println!("{line}"),
+            }
+            ExitCode::SUCCESS
+        }
+        Ok(None) => {
+            eprintln!("error: cell `{}` showed no {name} frame within {} ms", args.cell, args.timeout_ms);
+            ExitCode::from(1)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
     }
 }
 

@@ -49,6 +49,11 @@ pub struct Clusterer {
 }
 
 impl Stage for Clusterer {
+    fn taps(&self) -> &'static [&'static str] {
+        // The cell's tap of its latest mask frame (garmentflow cell tap mask).
+        &["mask"]
+    }
+
     fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
         self.distance_threshold = profile.grasp.cluster_distance;
         Ok(true)

@@ -54,6 +54,11 @@ pub struct SegmenterStage {
 }
 
 impl Stage for SegmenterStage {
+    fn taps(&self) -> &'static [&'static str] {
+        // The cell's tap of its latest depth frame (garmentflow cell tap depth).
+        &["depth"]
+    }
+
     fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
         // The new variant and its model are opened before the old are let go.
         self.segmenter = RegionSegmenter::open(profile, None)?;
