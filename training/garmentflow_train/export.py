@@ -1,6 +1,7 @@
 """ONNX export with the sidecar JSON the Rust segmenter reads."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -11,14 +12,21 @@ import torch
 def export(model: torch.nn.Module, cfg: dict, out: Path) -> tuple[float, float]:
     """Writes `out` (.onnx, opset 18, dynamic batch) and `out`.json; returns the max abs
     difference between PyTorch and ONNX Runtime logits on a random input, and the largest
-    |logit| (a trained network's logits reach tens, so the difference is judged relative to it)."""
+    |logit| (a trained network's logits reach tens, so the difference is judged relative to it).
+
+    Both files are written beside their targets as `.<name>.partial`, the model is loaded back
+    from there, and only then are they renamed into place: an export killed half way leaves the
+    previous model and sidecar as they were."""
     model = model.eval()
     h, w = cfg["input"]["height"], cfg["input"]["width"]
     example = torch.rand(2, 3, h, w)
+    partial = out.with_name(f".{out.name}.partial")
+    sidecar_path = out.with_suffix(".json")
+    partial_sidecar = sidecar_path.with_name(f".{sidecar_path.name}.partial")
     torch.onnx.export(
         model,
         (example,),
-        str(out),
+        str(partial),
         input_names=["depth"],
         output_names=["logits"],
         opset_version=18,
@@ -27,9 +35,15 @@ def export(model: torch.nn.Module, cfg: dict, out: Path) -> tuple[float, float]:
         external_data=False,
     )
     sidecar = dict(cfg, format=cfg.get("format", "garmentflow-segmenter/1"), input_name="depth", output_name="logits")
-    out.with_suffix(".json").write_text(json.dumps(sidecar, indent=2))
+    partial_sidecar.write_text(json.dumps(sidecar, indent=2))
     with torch.no_grad():
         expected = model(example).numpy()
-    session = onnxruntime.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    session = onnxruntime.InferenceSession(str(partial), providers=["CPUExecutionProvider"])
     got = session.run(["logits"], {"depth": example.numpy()})[0]
+    for path in (partial, partial_sidecar):
+        with open(path, "rb") as f:
+            os.fsync(f.fileno())
+    # Two renames, not one: a crash between them leaves the new model beside the old sidecar.
+    os.replace(partial, out)
+    os.replace(partial_sidecar, sidecar_path)
     return float(np.abs(got - expected).max()), float(np.abs(expected).max())

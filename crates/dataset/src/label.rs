@@ -258,7 +258,7 @@ pub fn label(
         samples: entries,
     };
     let json = serde_json::to_string_pretty(&manifest).map_err(|e| InputError::new(&manifest_path, e.to_string()))?;
-    std::fs::write(&manifest_path, json).map_err(|e| InputError::new(&manifest_path, format!("cannot write: {e}")))?;
+    garmentflow_types::write_atomic(&manifest_path, json.as_bytes())?;
     Ok(manifest)
 }
 

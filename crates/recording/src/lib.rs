@@ -243,6 +243,10 @@ fn each_record(
     let (mut rest, mut decoded) = (bytes, 0usize);
     while let Some(event) = reader.next_event() {
         match event.map_err(corrupt)? {
+            // The file ends before the reader is done: the recorder was killed mid-chunk. What
+            // was read up to here came in whole records (a chunk is handed on only complete), so
+            // the recording is its complete chunks.
+            LinearReadEvent::ReadRequest(_) if rest.is_empty() => return Ok(()),
             LinearReadEvent::ReadRequest(need) => {
                 let n = need.min(rest.len());
                 reader.insert(n).copy_from_slice(&rest[..n]);
@@ -384,6 +388,40 @@ pub fn read_attachment(bytes: &[u8], path: &Path, name: &str) -> Result<Option<V
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_recording_cut_short_by_a_crash_reads_up_to_its_last_complete_chunk() {
+        let path = std::env::temp_dir().join(format!("gf-recording-cut-{}.mcap", std::process::id()));
+        // Frames that do not compress (a noisy depth image does not, much): each fills a chunk.
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let frames: Vec<Vec<u16>> = (0..8)
+            .map(|_| {
+                (0..640 * 480)
+                    .map(|_| {
+                        state ^= state << 13;
+                        state ^= state >> 7;
+                        state ^= state << 17;
+                        state as u16
+                    })
+                    .collect()
+            })
+            .collect();
+        {
+            let mut w = Writer::create(&path, None).unwrap();
+            for (k, f) in frames.iter().enumerate() {
+                w.write("camera/depth", k as u64, b"{}", Values::U16(f)).unwrap();
+            }
+        }
+        let whole = read_file(&path).unwrap();
+        // As a kill -9 leaves it: the file stops somewhere in the middle, no summary, no footer.
+        let cut = &whole[..whole.len() * 6 / 10];
+        let back = read_messages(cut, &path).unwrap();
+        assert!(!back.is_empty() && back.len() < frames.len(), "{} of {} frames", back.len(), frames.len());
+        for (k, m) in back.iter().enumerate() {
+            assert_eq!((m.log_time, &m.values), (k as u64, &Array::U16(frames[k].clone())), "frame {k} is whole");
+        }
+        std::fs::remove_file(path).ok();
+    }
 
     #[test]
     fn messages_round_trip_and_bad_bytes_are_named() {

@@ -4,6 +4,7 @@
 //! `garmentflow grasp` command, the benchmarks) or across a dataflow without conversions.
 //! The crate has no runtime dependencies beyond file decoding: it is safe to use anywhere.
 
+pub mod atomic_file;
 pub mod camera;
 pub mod config_file;
 pub mod error;
@@ -13,6 +14,7 @@ pub mod peg;
 pub mod png_io;
 pub mod rng;
 
+pub use atomic_file::{write_atomic, AtomicFile};
 pub use camera::CameraModel;
 pub use error::InputError;
 pub use geometry::{Pca, Point3, Pose};

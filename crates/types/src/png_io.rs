@@ -206,13 +206,15 @@ fn write_png(
     bytes: &[u8],
 ) -> Result<(), InputError> {
     let fail = |e: &dyn std::fmt::Display| InputError::new(path, format!("cannot write PNG: {e}"));
-    let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    // Whole or not at all: a PNG cut short by a crash is never left where a reader looks.
+    let mut file = crate::AtomicFile::create(path)?;
+    let mut encoder = png::Encoder::new(&mut file, width, height);
     encoder.set_color(color);
     encoder.set_depth(depth);
     let mut writer = encoder.write_header().map_err(|e| fail(&e))?;
     writer.write_image_data(bytes).map_err(|e| fail(&e))?;
-    writer.finish().map_err(|e| fail(&e))
+    writer.finish().map_err(|e| fail(&e))?;
+    file.commit()
 }
 
 #[cfg(test)]

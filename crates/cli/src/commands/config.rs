@@ -116,7 +116,7 @@ fn write_deployed(
         dataflow.display()
     );
     match output {
-        Some(path) => std::fs::write(path, header + &placed).map_err(|e| eyre::eyre!("{}: {e}", path.display()))?,
+        Some(path) => garmentflow_types::write_atomic(path, (header + &placed).as_bytes())?,
         None => print!("{header}{placed}"),
     }
     Ok(())

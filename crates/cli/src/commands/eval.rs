@@ -225,7 +225,7 @@ fn segmentation(
             "scores": scores,
         }))
         .map_err(|e| InputError::new(path, e.to_string()))?;
-        std::fs::write(path, text).map_err(|e| InputError::new(path, format!("cannot write: {e}")))?;
+        garmentflow_types::write_atomic(path, text.as_bytes())?;
     }
     Ok(())
 }
@@ -308,10 +308,10 @@ fn report_files(
         let earlier =
             earlier.iter().map(|f| Ok((f.clone(), read_records(f)?))).collect::<Result<Vec<_>, BenchError>>()?;
         let text = report::page(&records, files, &earlier, &written, page);
-        std::fs::write(page, text).map_err(|e| BenchError::Results {
+        garmentflow_types::write_atomic(page, text.as_bytes()).map_err(|e| BenchError::Results {
             path: page.to_path_buf(),
-            what: format!("cannot write: {e}"),
-            source: Some(e),
+            what: e.message.clone(),
+            source: Some(std::io::Error::other(e)),
         })?;
     }
     Ok(())

@@ -192,7 +192,7 @@ fn write_frame(dir: &Path, name: &str, frame: &Frame) -> Result<(), Failure> {
         let path = dir.join("point").join(format!("{name}.json"));
         std::fs::create_dir_all(dir.join("point")).map_err(|e| InputError::new(dir.join("point"), e.to_string()))?;
         let json = serde_json::to_string(tag).map_err(|e| InputError::new(&path, e.to_string()))?;
-        std::fs::write(&path, json).map_err(|e| InputError::new(&path, e.to_string()))?;
+        garmentflow_types::write_atomic(&path, json.as_bytes())?;
     }
     Ok(())
 }
@@ -251,7 +251,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             copy_camera(&layout, output)?;
             write_frame(output, "000000", &frame)?;
             let state = serde_json::to_string(&cell.save()).map_err(|e| SimError::State(e.to_string()))?;
-            std::fs::write(output.join("state.json"), state).map_err(|e| InputError::new(output, e.to_string()))?;
+            garmentflow_types::write_atomic(&output.join("state.json"), state.as_bytes())?;
             let redone = if drops > 1 {
                 format!(", dropped {drops} times: the earlier drops landed out of reach")
             } else {
