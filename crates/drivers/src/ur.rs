@@ -133,7 +133,43 @@ impl UrState {
 struct Shared {
     latest: Option<(UrState, Instant)>,
     error: Option<DriverError>,
-    messages: Vec<TextMessage>,
+    messages: Messages,
+}
+
+/// The most controller text messages kept unread: a controller that repeats a message every
+/// cycle while nobody reads them must not grow the driver without bound.
+const MAX_KEPT_MESSAGES: usize = 256;
+
+/// The most packages a request reads while waiting for its reply.
+const MAX_PACKAGES_BEFORE_REPLY: usize = 10_000;
+
+/// Controller text messages kept until read: the newest [`MAX_KEPT_MESSAGES`], and how many
+/// older ones were dropped unread (said when they are taken, not lost in silence).
+#[derive(Debug, Default)]
+struct Messages {
+    kept: std::collections::VecDeque<TextMessage>,
+    dropped: u64,
+}
+
+impl Messages {
+    fn push(&mut self, m: TextMessage) {
+        if self.kept.len() == MAX_KEPT_MESSAGES {
+            self.kept.pop_front();
+            self.dropped += 1;
+        }
+        self.kept.push_back(m);
+    }
+
+    fn take(&mut self) -> Vec<TextMessage> {
+        let mut out = Vec::with_capacity(self.kept.len() + 1);
+        if self.dropped > 0 {
+            let message = format!("{} older controller messages were dropped unread", self.dropped);
+            out.push(TextMessage { message, source: "garmentflow".into(), level: 2 });
+            self.dropped = 0;
+        }
+        out.extend(self.kept.drain(..));
+        out
+    }
 }
 
 /// A connected arm.
@@ -180,14 +216,9 @@ pub fn recipe_from_reply(reply: &[u8]) -> Result<(u8, Vec<DataType>), DriverErro
 
 /// Sends a request and reads packages until the reply of the same type (text messages in
 /// between are kept).
-fn request(
-    s: &mut TcpStream,
-    kind: u8,
-    payload: &[u8],
-    messages: &mut Vec<TextMessage>,
-) -> Result<Vec<u8>, DriverError> {
+fn request(s: &mut TcpStream, kind: u8, payload: &[u8], messages: &mut Messages) -> Result<Vec<u8>, DriverError> {
     rtde::write_package(s, kind, payload).map_err(DriverError::io("RTDE"))?;
-    loop {
+    for _ in 0..MAX_PACKAGES_BEFORE_REPLY {
         let p = rtde::read_package(s).map_err(DriverError::io("RTDE"))?;
         if p.kind == kind {
             return Ok(p.payload);
@@ -196,6 +227,10 @@ fn request(
             messages.push(TextMessage::decode(&p.payload).map_err(DriverError::Protocol)?);
         }
     }
+    Err(DriverError::Protocol(format!(
+        "no reply to RTDE request `{}` in {MAX_PACKAGES_BEFORE_REPLY} packages",
+        kind as char
+    )))
 }
 
 impl UrDriver {
@@ -204,7 +239,7 @@ impl UrDriver {
     pub fn connect(config: &UrConfig) -> Result<Self, DriverError> {
         let mut rtde = connect(&config.host, config.rtde_port, config.timeout)?;
         rtde.set_read_timeout(Some(config.timeout)).map_err(DriverError::io("RTDE"))?;
-        let mut messages = Vec::new();
+        let mut messages = Messages::default();
         let accepted =
             request(&mut rtde, kind::REQUEST_PROTOCOL_VERSION, &rtde::PROTOCOL_VERSION.to_be_bytes(), &mut messages)?;
         if accepted.first() != Some(&1) {
@@ -261,9 +296,10 @@ impl UrDriver {
         }
     }
 
-    /// Text messages the controller sent since the last call.
+    /// Text messages the controller sent since the last call (the newest 256, after a line
+    /// saying how many older ones were dropped, if any were).
     pub fn take_messages(&self) -> Vec<TextMessage> {
-        self.shared.lock().map(|mut s| std::mem::take(&mut s.messages)).unwrap_or_default()
+        self.shared.lock().map(|mut s| s.messages.take()).unwrap_or_default()
     }
 
     fn send_script(&mut self, program: &str) -> Result<(), DriverError> {
@@ -330,4 +366,23 @@ fn read_stream(mut rtde: TcpStream, recipe: u8, types: Vec<DataType>, shared: Ar
             }
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unread_controller_messages_are_bounded_and_the_dropped_ones_counted() {
+        let mut m = Messages::default();
+        for k in 0..MAX_KEPT_MESSAGES + 10 {
+            m.push(TextMessage { message: format!("m{k}"), source: "controller".into(), level: 3 });
+        }
+        let taken = m.take();
+        assert_eq!(taken.len(), MAX_KEPT_MESSAGES + 1);
+        assert_eq!(taken[0].message, "10 older controller messages were dropped unread");
+        assert_eq!(taken[1].message, "m10");
+        assert_eq!(taken.last().unwrap().message, format!("m{}", MAX_KEPT_MESSAGES + 9));
+        assert!(m.take().is_empty(), "taken once");
+    }
 }
