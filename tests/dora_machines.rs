@@ -24,7 +24,9 @@ use support::{sim_nodes, write_with_recorder};
 struct Cluster {
     port: u16,
     dir: PathBuf,
+    /// The coordinator, then one daemon per machine id.
     processes: Vec<Child>,
+    machines: Vec<String>,
 }
 
 impl Cluster {
@@ -50,6 +52,7 @@ impl Cluster {
             port,
             dir: dir.to_path_buf(),
             processes: vec![spawn(&coordinator.map(String::from), "coordinator.log")],
+            machines: machines.iter().map(|m| m.to_string()).collect(),
         };
         let zenoh: Vec<u16> = machines.iter().map(|_| free_port()).collect();
         for (i, machine) in machines.iter().enumerate() {
@@ -64,6 +67,12 @@ impl Cluster {
         }
         cluster.wait_for(machines);
         cluster
+    }
+
+    /// The process id of `machine`'s daemon.
+    fn pid_of(&self, machine: &str) -> u32 {
+        let k = self.machines.iter().position(|m| m == machine).expect("a daemon of the cluster");
+        self.processes[1 + k].id()
     }
 
     /// `dora <args>` against this cluster's coordinator, in its folder.
@@ -113,6 +122,17 @@ impl Drop for Cluster {
             let _ = p.wait();
         }
     }
+}
+
+/// The processes above `pid`, parent first (Linux: `/proc/<pid>/stat`, the field after the
+/// state), up to the first that is gone or init.
+fn ancestors_of(pid: u32) -> Vec<u32> {
+    let parent = |pid: u32| -> Option<u32> {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        // The command name, in parentheses, may hold spaces: count fields after its last `)`.
+        stat.rsplit_once(')')?.1.split_whitespace().nth(1)?.parse().ok()
+    };
+    std::iter::successors(parent(pid), |&p| parent(p)).take_while(|&p| p > 1).collect()
 }
 
 /// A loopback port nothing listens on now.
@@ -174,15 +194,21 @@ fn the_simulated_cell_runs_across_two_daemons_with_the_segmenter_on_the_gpu_mach
     };
     assert!(started.status.success(), "dora start: {}\n{}", String::from_utf8_lossy(&started.stderr), logs(&cluster));
 
-    // The segmenter runs under the `gpu` daemon: dora lists it in the dataflow, and only that
-    // daemon can have spawned it.
     let verdict = wait_for_verdict(&cell, Duration::from_secs(120));
-    let nodes = cluster.dora(&["node", "list", "--dataflow", &name, "--format", "json"]);
+    // The segmenter runs under the `gpu` daemon: the process dora names for it is that daemon's
+    // child.
+    let nodes = cluster.dora(&["node", "info", "segmenter", "--dataflow", &name, "--format", "json"]);
+    let info: serde_json::Value = serde_json::from_slice(&nodes.stdout).expect("dora node info --format json");
+    let pid = info["metrics"]["pid"].as_u64().unwrap_or_else(|| panic!("no pid in {info}")) as u32;
+    let ancestors = ancestors_of(pid);
     let stopped = cluster.dora(&["stop", "--name", &name]);
     assert!(stopped.status.success(), "dora stop: {}", String::from_utf8_lossy(&stopped.stderr));
     let verdict = verdict.unwrap_or_else(|e| panic!("{e}\n{}", logs(&cluster)));
-    let listed = String::from_utf8_lossy(&nodes.stdout);
-    assert!(listed.contains("\"node\":\"segmenter\""), "dora node list: {listed}");
+    let (gpu, cell_daemon) = (cluster.pid_of("gpu"), cluster.pid_of("cell"));
+    assert!(
+        ancestors.contains(&gpu) && !ancestors.contains(&cell_daemon),
+        "the segmenter (pid {pid}, ancestors {ancestors:?}) is not under the gpu daemon ({gpu})"
+    );
     let gpu_log = std::fs::read_to_string(dir.join("daemon-gpu.log")).unwrap_or_default();
     cluster.wait_until_ended(&name);
 
@@ -200,7 +226,8 @@ fn the_simulated_cell_runs_across_two_daemons_with_the_segmenter_on_the_gpu_mach
     assert!(verdict != "succeeded" || hung, "the tree succeeded, the shirt is not on the peg");
     eprintln!("across two daemons the tree said {verdict}; the shirt on the peg: {hung}");
 
-    // Every depth frame reached both daemons' recorders, and each hop is measured.
+    // The depth frames crossed to the `gpu` daemon as they reached the `cell` one (give or take
+    // the first and last, which start and stop apart), and each hop is measured.
     let hops = |file: &str| {
         let recorded = read_recording(&dir.join(file)).unwrap();
         let latency = hop_latencies(&recorded).into_iter().find(|t| t.topic == "sim/depth").expect("sim/depth hops");

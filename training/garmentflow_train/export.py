@@ -23,6 +23,15 @@ def export(model: torch.nn.Module, cfg: dict, out: Path) -> tuple[float, float]:
     partial = out.with_name(f".{out.name}.partial")
     sidecar_path = out.with_suffix(".json")
     partial_sidecar = sidecar_path.with_name(f".{sidecar_path.name}.partial")
+    try:
+        return _export_then_rename(model, cfg, example, out, partial, sidecar_path, partial_sidecar)
+    finally:
+        # Whatever failed on the way leaves no temporaries (after a success they are renamed).
+        for path in (partial, partial_sidecar):
+            path.unlink(missing_ok=True)
+
+
+def _export_then_rename(model, cfg, example, out, partial, sidecar_path, partial_sidecar):
     torch.onnx.export(
         model,
         (example,),

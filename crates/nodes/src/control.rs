@@ -833,7 +833,7 @@ impl CellPlane for NodePlane {
             _ => return,
         };
         let len = TAP_HEADER + pixels * bytes_per_pixel;
-        if len > MAX_TAP {
+        if len > MAX_TAP || self.tap_publisher(name, len).is_none() {
             return;
         }
         // The frame as the tap carries it, in a buffer kept between frames, then one copy into
@@ -848,7 +848,8 @@ impl CellPlane for NodePlane {
             _ => {}
         }
         if let Some(publisher) = self.tap_publisher(name, len) {
-            // A frame nobody reads is no error.
+            // No sample to loan (every chunk held by slow readers) skips this frame: the next
+            // one is shown instead.
             if let Ok(sample) = publisher.loan_slice_uninit(len) {
                 let _ = sample.write_from_slice(&buffer).send();
             }
@@ -868,7 +869,8 @@ impl CellPlane for NodePlane {
     }
 
     fn poll(&mut self) -> Vec<CellOrder> {
-        // A viewer that subscribed since gets each tap's latest frame (the history) now.
+        // A viewer that subscribed since gets each tap's latest frame (the history) now, also
+        // while no frames come (a paused cell): a send would do it otherwise.
         for publisher in self.taps.iter().filter_map(|(_, p)| p.as_ref()) {
             let _ = publisher.update_connections();
         }

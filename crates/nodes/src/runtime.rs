@@ -627,9 +627,6 @@ pub fn run_stage(
         match event {
             Event::Input { id, metadata, data } => {
                 let started = std::time::Instant::now();
-                if let Some(plane) = plane.as_mut().filter(|_| stage.taps().contains(&id.as_str())) {
-                    plane.tap(id.as_str(), &metadata.parameters, &data);
-                }
                 let handled = stage.on_input(id.as_str(), &metadata.parameters, &data, &mut out);
                 if let Err(e) = &handled {
                     eprintln!("warning: {} input `{id}`: {e:#}", node.id());
@@ -640,6 +637,10 @@ pub fn run_stage(
                     sent += 1;
                 }
                 window.count(started.elapsed(), sent, handled.is_err());
+                // After the outputs are on their way: a viewer's copy is off the frame's path.
+                if let Some(plane) = plane.as_mut().filter(|_| stage.taps().contains(&id.as_str())) {
+                    plane.tap(id.as_str(), &metadata.parameters, &data);
+                }
                 if stage.finished() {
                     linger_or_end(&mut events, plane.as_deref_mut());
                     break;

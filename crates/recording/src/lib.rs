@@ -243,10 +243,12 @@ fn each_record(
     let (mut rest, mut decoded) = (bytes, 0usize);
     while let Some(event) = reader.next_event() {
         match event.map_err(corrupt)? {
-            // The file ends before the reader is done: the recorder was killed mid-chunk. What
-            // was read up to here came in whole records (a chunk is handed on only complete), so
-            // the recording is its complete chunks.
-            LinearReadEvent::ReadRequest(_) if rest.is_empty() => return Ok(()),
+            // The file ends before the reader is done and without the closing magic a finished
+            // recording ends with: the recorder was killed mid-write. garmentflow's chunks are
+            // compressed, so each is handed on only once it is all there: what came before is
+            // the recording's complete chunks. A finished file that runs short (a length
+            // field past its end) is corrupt, not cut, and stays an error.
+            LinearReadEvent::ReadRequest(_) if rest.is_empty() && !bytes.ends_with(mcap::MAGIC) => return Ok(()),
             LinearReadEvent::ReadRequest(need) => {
                 let n = need.min(rest.len());
                 reader.insert(n).copy_from_slice(&rest[..n]);
@@ -413,6 +415,10 @@ mod tests {
             }
         }
         let whole = read_file(&path).unwrap();
+        // A finished file whose footer claims more than there is: corrupt, not cut short.
+        let mut short = whole[..whole.len() / 2].to_vec();
+        short.extend_from_slice(mcap::MAGIC);
+        assert!(read_messages(&short, &path).is_err(), "a corrupt finished file read as a short one");
         // As a kill -9 leaves it: the file stops somewhere in the middle, no summary, no footer.
         let cut = &whole[..whole.len() * 6 / 10];
         let back = read_messages(cut, &path).unwrap();

@@ -40,7 +40,11 @@ impl AtomicFile {
     /// Flushes the bytes to disk and renames them over the target.
     pub fn commit(mut self) -> Result<(), InputError> {
         let file = self.file.take().expect("a file not yet committed");
-        let fail = |e| InputError::io(&self.target, "cannot write", e);
+        let fail = |e| {
+            // The temporary goes with the failed write.
+            let _ = std::fs::remove_file(&self.partial);
+            InputError::io(&self.target, "cannot write", e)
+        };
         let file = file.into_inner().map_err(|e| fail(e.into_error()))?;
         file.sync_all().map_err(fail)?;
         std::fs::rename(&self.partial, &self.target).map_err(fail)?;

@@ -11,7 +11,7 @@
 //! | `world/camera/mask`, `world/camera/region`, `world/camera/skeleton` | SegmentationImage | segmenter, clusterer, skeletoniser |
 //! | `world/camera/centre` | Points2D | skeletoniser |
 //! | `world/cloud` | Transform3D (static, the camera's pose) | `config/camera.yaml` |
-//! | `world/cloud/points` | Points3D coloured by surface variation (blue low, yellow high) | surface variation |
+//! | `world/cloud/points` | Points3D coloured by surface variation (dark purple low, yellow high) | surface variation |
 //! | `world/cloud/candidates`, `world/cloud/neighbourhood`, `world/cloud/grasp_point` | Points3D | surface variation |
 //! | `world/grasp`, `world/grasp/axes` | Transform3D, Arrows3D (approach, closing) | pose |
 //! | `world/grasp/pre_grasp` | Points3D | pose |
@@ -71,6 +71,8 @@ pub struct CellLog {
     rec: RecordingStream,
     frame: i64,
     capture_ns: i64,
+    /// The joint frames' axes are logged (static: they never change).
+    arm_axes: bool,
 }
 
 impl CellLog {
@@ -88,7 +90,7 @@ impl CellLog {
             builder.save(path).map_err(|e| err(&format!("opening {target}"), e))?
         };
         blueprint().send(&rec, BlueprintActivation::default()).map_err(|e| err("sending the blueprint", e))?;
-        Ok(CellLog { rec, frame: 0, capture_ns: 0 })
+        Ok(CellLog { rec, frame: 0, capture_ns: 0, arm_axes: false })
     }
 
     /// Logs the camera's pose and intrinsics (static: they hold for the whole run).
@@ -169,7 +171,7 @@ impl CellLog {
     }
 
     /// The filtered cloud of a frame (camera frame, metres) coloured by each point's surface
-    /// variation (`surface_variation[i]`, blue at the frame's lowest, yellow at its highest), the
+    /// variation (`surface_variation[i]`, dark purple at the frame's lowest, yellow at its highest), the
     /// candidates around the centre, the chosen point's neighbourhood and the chosen point
     /// (indices into `points`; out-of-range ones are an error).
     pub fn cloud(
@@ -218,7 +220,7 @@ impl CellLog {
     /// The arm as a transform tree: `frames` are the base-frame poses of its joint frames 1…n
     /// (the last the flange), logged as `world/arm/j1/…/jn`, each relative to its parent, with
     /// their axes, and the links between them as one line.
-    pub fn arm(&self, frames: &[Isometry3<f64>]) -> Result<(), VizError> {
+    pub fn arm(&mut self, frames: &[Isometry3<f64>]) -> Result<(), VizError> {
         self.stamp();
         let mut path = String::from("world/arm");
         let mut parent = Isometry3::identity();
@@ -227,9 +229,13 @@ impl CellLog {
             let local = parent.inverse() * frame;
             let t = Transform3D::from_translation_rotation(vec3(&local.translation.vector), quat(&local.rotation));
             self.rec.log(path.as_str(), &t).map_err(|e| err("logging a joint frame", e))?;
-            self.rec.log(path.as_str(), &TransformAxes3D::new(0.05)).map_err(|e| err("logging a joint's axes", e))?;
+            if !self.arm_axes {
+                let axes = TransformAxes3D::new(0.05);
+                self.rec.log_static(path.as_str(), &axes).map_err(|e| err("logging a joint's axes", e))?;
+            }
             parent = *frame;
         }
+        self.arm_axes = true;
         let strip: Vec<[f32; 3]> =
             std::iter::once([0.0; 3]).chain(frames.iter().map(|f| vec3(&f.translation.vector))).collect();
         let links = LineStrips3D::new([strip]).with_colors([[160, 160, 170]]).with_radii([0.02]);
@@ -320,7 +326,7 @@ pub fn blueprint() -> Blueprint {
     )
 }
 
-/// Surface variation in [0, 1] → colour, dark blue through teal to yellow (a viridis-like ramp).
+/// Surface variation in [0, 1] → colour, dark purple through teal to yellow (a viridis-like ramp).
 fn sv_colour(t: f64) -> [u8; 3] {
     const STOPS: [[f64; 3]; 3] = [[68.0, 1.0, 84.0], [33.0, 145.0, 140.0], [253.0, 231.0, 37.0]];
     let t = t.clamp(0.0, 1.0) * 2.0;

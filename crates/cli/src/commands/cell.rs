@@ -124,13 +124,12 @@ fn tap(args: &CellArgs, name: &str, output: Option<&std::path::Path>) -> ExitCod
             watch.next(timeout, |f| {
                 let line = format!("frame {}: {}×{} {name}", f.frame_id, f.width, f.height);
                 let written = output.map(|path| {
-                    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                        let _ = std::fs::create_dir_all(dir);
-                    }
+                    super::create_parent(path)?;
                     match f.depth() {
                         Some(depth) => garmentflow_types::png_io::write_gray16(path, f.width, f.height, &depth),
                         None => garmentflow_types::png_io::write_gray8(path, f.width, f.height, f.pixels),
                     }
+                    .map_err(|e| e.to_string())
                 });
                 (line, written)
             })

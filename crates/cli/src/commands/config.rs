@@ -116,7 +116,10 @@ fn write_deployed(
         dataflow.display()
     );
     match output {
-        Some(path) => garmentflow_types::write_atomic(path, (header + &placed).as_bytes())?,
+        Some(path) => {
+            super::create_parent(path).map_err(|e| eyre::eyre!(e))?;
+            garmentflow_types::write_atomic(path, (header + &placed).as_bytes())?
+        }
         None => print!("{header}{placed}"),
     }
     Ok(())

@@ -167,25 +167,36 @@ impl VizStage {
 
     /// The perception used the frame of `meta` (its mask came): log its images unless thinned.
     fn used_frame(&mut self, meta: &MetadataParameters) -> eyre::Result<()> {
+        // Counted only for frames still kept (and once each): a mask of a frame that went unseen
+        // takes no turn from the thinning.
+        let Ok(id) = frame_id(meta) else { return Ok(()) };
+        let Some(frame) = self.recent.iter_mut().find(|f| f.id == id && !f.logged) else { return Ok(()) };
         self.used += 1;
         if !(self.used - 1).is_multiple_of(self.image_every) {
             return Ok(());
         }
-        let Ok(id) = frame_id(meta) else { return Ok(()) };
-        let Some(frame) = self.recent.iter_mut().find(|f| f.id == id) else { return Ok(()) };
         frame.logged = true;
         let (depth, image) = (frame.depth.clone(), frame.image.clone());
+        for (port, kept) in [("depth", depth), ("image", image)] {
+            if let Some((m, data)) = kept {
+                self.log_image(port, &m, &data)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Logs a kept frame's `depth` or `image` at that frame.
+    fn log_image(&mut self, port: &str, meta: &MetadataParameters, data: &DoraArray) -> eyre::Result<()> {
         self.at_logged_frame(meta, |log| {
-            if let Some((m, data)) = &depth {
-                let d = message::read_depth(m, data)?;
-                let scale = match m.get(message::DEPTH_SCALE) {
+            if port == "depth" {
+                let d = message::read_depth(meta, data)?;
+                let scale = match meta.get(message::DEPTH_SCALE) {
                     Some(Parameter::Float(s)) if *s > 0.0 => *s,
                     _ => garmentflow_types::camera::DEFAULT_DEPTH_SCALE,
                 };
                 log.depth(d.width, d.height, &d.data, scale)?;
-            }
-            if let Some((m, data)) = &image {
-                let (w, h) = message::size(m)?;
+            } else {
+                let (w, h) = message::size(meta)?;
                 log.rgb(w, h, bytes(data, "image")?)?;
             }
             Ok(())
@@ -214,8 +225,21 @@ impl Stage for VizStage {
         _out: &mut Outbox,
     ) -> eyre::Result<()> {
         match id {
-            "depth" => self.camera_frame(meta)?.depth = Some((meta.clone(), data.clone())),
-            "image" => self.camera_frame(meta)?.image = Some((meta.clone(), data.clone())),
+            "depth" | "image" => {
+                let frame = self.camera_frame(meta)?;
+                let late = frame.logged;
+                let kept = Some((meta.clone(), data.clone()));
+                if id == "depth" {
+                    frame.depth = kept;
+                } else {
+                    frame.image = kept;
+                }
+                // Its mask came first (the camera's frames can reach here after the segmenter's
+                // answer): the frame is logged, so its image is too.
+                if late {
+                    self.log_image(id, meta, data)?;
+                }
+            }
             "mask" => {
                 self.used_frame(meta)?;
                 if no_grasp(meta).is_none() {
@@ -260,9 +284,10 @@ impl Stage for VizStage {
             }
             "robot_state" => {
                 let joints = read_robot_state(meta, data)?.joints;
-                let arm = &self.robot.envelope.arm;
-                let tool = arm.forward(&joints) * Translation3::new(0.0, 0.0, self.robot.envelope.tool_length);
-                self.log.arm(&arm.frames(&joints))?;
+                let frames = self.robot.envelope.arm.frames(&joints);
+                // The last joint frame is the flange.
+                let tool = frames[5] * Translation3::new(0.0, 0.0, self.robot.envelope.tool_length);
+                self.log.arm(&frames)?;
                 self.log.tool(&tool, &joints)?;
             }
             "gripper_state" => self.log.gripper(read_gripper_state(meta, data)?.width)?,
