@@ -784,39 +784,66 @@ fn tap_service(node: &Node<ipc::Service>, plane: &str, name: &str) -> Result<Sta
         .map_err(|e| ipc(plane, "tap service")(&e))
 }
 
-/// A reader of one of a running cell's taps: the latest frame of a tapped input, in place.
-pub struct TapWatch {
-    plane: String,
+/// A subscription to one of a cell's publish-subscribe services: what the watchers below share
+/// (the iceoryx2 node must live as long as its subscriber).
+struct Subscription {
+    cell: String,
     _node: Node<ipc::Service>,
     subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
 }
+
+type ReceivedSample = iceoryx2::sample::Sample<ipc::Service, [u8], ()>;
+
+impl Subscription {
+    /// Subscribes to the service `service` opens for `cell` (a cell's or a plane's name), after
+    /// `check`, which may make sure the cell runs.
+    fn open(
+        cell: &str,
+        check: impl FnOnce(&Node<ipc::Service>) -> Result<(), ControlError>,
+        service: impl FnOnce(&Node<ipc::Service>) -> Result<StatusService, ControlError>,
+    ) -> Result<Self, ControlError> {
+        check_cell_name(cell)?;
+        let node = iceoryx2_node(cell)?;
+        check(&node)?;
+        let subscriber = service(&node)?.subscriber_builder().create().map_err(|e| ipc(cell, "subscriber")(&e))?;
+        Ok(Self { cell: cell.into(), _node: node, subscriber })
+    }
+
+    /// The next sample already there, if any (never blocks).
+    fn receive(&self) -> Result<Option<ReceivedSample>, ControlError> {
+        self.subscriber.receive().map_err(|e| ipc(&self.cell, "receive")(&e))
+    }
+
+    /// The next sample, waiting up to `timeout` (looking every `poll`).
+    fn wait(&self, timeout: Duration, poll: Duration) -> Result<Option<ReceivedSample>, ControlError> {
+        let start = Instant::now();
+        loop {
+            if let Some(sample) = self.receive()? {
+                return Ok(Some(sample));
+            }
+            if start.elapsed() >= timeout {
+                return Ok(None);
+            }
+            std::thread::sleep(poll);
+        }
+    }
+}
+
+/// A reader of one of a running cell's taps: the latest frame of a tapped input, in place.
+pub struct TapWatch(Subscription);
 
 impl TapWatch {
     /// Subscribes to tap `name` (`depth`, `mask`) on `plane` (a running cell's
     /// [`CellStatus::plane`]); the latest frame published before is delivered too.
     pub fn open(plane: &str, name: &str) -> Result<Self, ControlError> {
-        check_cell_name(plane)?;
-        let node = iceoryx2_node(plane)?;
-        let subscriber = tap_service(&node, plane, name)?
-            .subscriber_builder()
-            .create()
-            .map_err(|e| ipc(plane, "tap subscriber")(&e))?;
-        Ok(Self { plane: plane.into(), _node: node, subscriber })
+        Subscription::open(plane, |_| Ok(()), |node| tap_service(node, plane, name)).map(Self)
     }
 
     /// Waits up to `timeout` for the next frame and hands it to `read` where it lies in shared
     /// memory; `None` when none came (or none that is a frame).
     pub fn next<R>(&self, timeout: Duration, read: impl FnOnce(TapFrame<'_>) -> R) -> Result<Option<R>, ControlError> {
-        let start = Instant::now();
-        loop {
-            if let Some(sample) = self.subscriber.receive().map_err(|e| ipc(&self.plane, "tap receive")(&e))? {
-                return Ok(TapFrame::parse(sample.payload()).map(read));
-            }
-            if start.elapsed() >= timeout {
-                return Ok(None);
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
+        let sample = self.0.wait(timeout, Duration::from_millis(5))?;
+        Ok(sample.and_then(|s| TapFrame::parse(s.payload()).map(read)))
     }
 }
 
@@ -904,27 +931,19 @@ impl CellPlane for NodePlane {
 }
 
 /// A watcher of the reports of a cell's stages ([`StageReport`], each node's every second).
-pub struct StageWatch {
-    cell: String,
-    _node: Node<ipc::Service>,
-    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
-}
+pub struct StageWatch(Subscription);
 
 impl StageWatch {
     /// Subscribes to the stage reports on `plane` (a running cell's [`CellStatus::plane`]).
     pub fn open(plane: &str) -> Result<Self, ControlError> {
-        check_cell_name(plane)?;
-        let node = iceoryx2_node(plane)?;
-        let subscriber =
-            stages_service(&node, plane)?.subscriber_builder().create().map_err(|e| ipc(plane, "subscriber")(&e))?;
-        Ok(Self { cell: plane.into(), _node: node, subscriber })
+        Subscription::open(plane, |_| Ok(()), |node| stages_service(node, plane)).map(Self)
     }
 
     /// The reports that came since the last call (never blocks); one that is not a report is
     /// skipped.
     pub fn drain(&self) -> Result<Vec<StageReport>, ControlError> {
         let mut reports = Vec::new();
-        while let Some(sample) = self.subscriber.receive().map_err(|e| ipc(&self.cell, "receive")(&e))? {
+        while let Some(sample) = self.0.receive()? {
             if let Ok(r) = serde_json::from_slice(sample.payload()) {
                 reports.push(r);
             }
@@ -990,31 +1009,26 @@ impl ControlClient {
 }
 
 /// A watcher of a running cell's published status.
-pub struct StatusWatch {
-    cell: String,
-    _node: Node<ipc::Service>,
-    subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
-}
+pub struct StatusWatch(Subscription);
 
 impl StatusWatch {
     /// Subscribes to the status of the running cell `cell`; [`ControlError::NoCell`] when none runs.
     pub fn open(cell: &str) -> Result<Self, ControlError> {
-        check_cell_name(cell)?;
-        let node = iceoryx2_node(cell)?;
-        control_service(&node, cell, false)?; // the cell runs: its control service is there
-        let subscriber =
-            status_service(&node, cell)?.subscriber_builder().create().map_err(|e| ipc(cell, "subscriber")(&e))?;
-        Ok(Self { cell: cell.into(), _node: node, subscriber })
+        // The cell runs: its control service is there.
+        let runs = |node: &Node<ipc::Service>| control_service(node, cell, false).map(|_| ());
+        Subscription::open(cell, runs, |node| status_service(node, cell)).map(Self)
+    }
+
+    fn parse(&self, sample: &ReceivedSample) -> Result<CellStatus, ControlError> {
+        serde_json::from_slice(sample.payload())
+            .map_err(|e| ControlError::Malformed { cell: self.0.cell.clone(), reason: e.to_string() })
     }
 
     /// The latest status published since the last call, if any (never blocks).
     pub fn latest(&self) -> Result<Option<CellStatus>, ControlError> {
         let mut latest = None;
-        while let Some(sample) = self.subscriber.receive().map_err(|e| ipc(&self.cell, "receive")(&e))? {
-            latest = Some(
-                serde_json::from_slice(sample.payload())
-                    .map_err(|e| ControlError::Malformed { cell: self.cell.clone(), reason: e.to_string() })?,
-            );
+        while let Some(sample) = self.0.receive()? {
+            latest = Some(self.parse(&sample)?);
         }
         Ok(latest)
     }
@@ -1022,17 +1036,10 @@ impl StatusWatch {
     /// The next status published, waiting up to `timeout` ([`ControlError::NoAnswer`] after
     /// it: a running cell publishes at least every [`STATUS_HEARTBEAT`]).
     pub fn next(&self, timeout: Duration) -> Result<CellStatus, ControlError> {
-        let start = Instant::now();
-        loop {
-            if let Some(sample) = self.subscriber.receive().map_err(|e| ipc(&self.cell, "receive")(&e))? {
-                return serde_json::from_slice(sample.payload())
-                    .map_err(|e| ControlError::Malformed { cell: self.cell.clone(), reason: e.to_string() });
-            }
-            if start.elapsed() >= timeout {
-                return Err(ControlError::NoAnswer { cell: self.cell.clone(), ms: timeout.as_millis() });
-            }
-            // Status comes at most 20 times a second: a short sleep costs nothing here.
-            std::thread::sleep(Duration::from_millis(20));
+        // Status comes at most 20 times a second: a 20 ms look costs nothing here.
+        match self.0.wait(timeout, Duration::from_millis(20))? {
+            Some(sample) => self.parse(&sample),
+            None => Err(ControlError::NoAnswer { cell: self.0.cell.clone(), ms: timeout.as_millis() }),
         }
     }
 }
