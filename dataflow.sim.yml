@@ -133,6 +133,7 @@ nodes:
       GARMENTFLOW_CAMERA: config/camera.yaml
       GARMENTFLOW_ROBOT: config/robot.yaml
       GARMENTFLOW_VIZ: out/cell.rrd
+      GARMENTFLOW_VIZ_FORCE: true      # each run's log replaces the last one's (the tree log keeps every run)
       GARMENTFLOW_VIZ_EVERY: 3         # images of every 3rd frame the perception used (1: all)
     inputs:
       depth: {source: sim/depth, queue_size: 4}

@@ -13,7 +13,7 @@ fn repo() -> PathBuf {
         .unwrap()
 }
 
-/// `garmentflow grasp` on the sample scene with `strategy`, its overlay at `out`.
+/// `garmentflow grasp` on the sample scene with `strategy`, its overlay at `out` (replaced).
 fn grasp(strategy: &str, out: &Path) -> Command {
     let data = repo().join("tests/data/sample");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_garmentflow"));
@@ -25,6 +25,7 @@ fn grasp(strategy: &str, out: &Path) -> Command {
         .arg(data.join("camera.yaml"))
         .arg("--overlay")
         .arg(out)
+        .arg("--force")
         .stdout(Stdio::null())
         .stderr(Stdio::null());
     cmd

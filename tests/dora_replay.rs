@@ -245,7 +245,11 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
         .unwrap()
         .replace(&collar.display().to_string(), &dir.join("changed.yaml").display().to_string());
     std::fs::write(dir.join("changed.yml"), changed).unwrap();
+    // The first check's recording is kept: a second check is refused until told to replace it.
     let (code, text) = check(&["--dataflow", "changed.yml"]);
+    assert_eq!(code, Some(2), "{text}");
+    assert!(text.contains("out/run.replay.mcap: already exists: pass --force"), "{text}");
+    let (code, text) = check(&["--dataflow", "changed.yml", "--force"]);
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("pose/grasp_pose: 3 of 3 frames differ") && text.contains("first at frame 0"), "{text}");
     assert!(
@@ -253,7 +257,7 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
         "the stages before the pose agree: {text}"
     );
     // A mistyped topic compares nothing: the check cannot run (2), it does not pass.
-    let (code, text) = check(&["--topic", "pose/grasp_poses"]);
+    let (code, text) = check(&["--topic", "pose/grasp_poses", "--force"]);
     assert_eq!(code, Some(2), "{text}");
     assert!(text.contains("pose/grasp_poses"), "{text}");
     // `record --loop` plays the 3-frame folder round and round: more poses than frames.
@@ -278,6 +282,12 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     let (code, text) = refused(&["replay", "run.mcap", "--replace", "nothing", "--check"]);
     assert_eq!(code, Some(2), "{text}");
     assert!(text.contains("run.mcap's attached dataflow has no node `nothing`"), "{text}");
+    // Recording over a recording is refused before anything runs, and the first stays whole.
+    let before = std::fs::read(dir.join("run.mcap")).unwrap();
+    let (code, text) = refused(&["record", plain.to_str().unwrap(), "-o", "run.mcap", "--stop-after", "6s"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("run.mcap: already exists: pass --force to replace"), "{text}");
+    assert_eq!(std::fs::read(dir.join("run.mcap")).unwrap(), before, "the first recording was touched");
     // So does a check that could only be refused after the run (a tolerance for a topic the
     // recording holds but a replay of the camera does not compare: the camera's own output):
     // refused before dora starts, so nothing is recorded.

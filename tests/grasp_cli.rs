@@ -316,6 +316,17 @@ fn the_overlay_is_a_picture_of_the_frame_with_what_perception_found_on_it() {
     assert_eq!(at(u, v), [40, 220, 60], "the grasp point at ({u}, {v})");
     let yellow = (0..480 * 640).filter(|i| at(i % 640, i / 640) == [255, 220, 0]).count();
     assert!(yellow > 100, "the skeleton ({} pixels in the JSON) is drawn: {yellow}", j["skeleton_pixels"]);
+    // The picture is not replaced by a second run unless told to, and the refusal comes first.
+    let drawn = std::fs::read(&picture).unwrap();
+    let args = ["--overlay", picture.to_str().unwrap(), "--strategy", "centroid"];
+    let out = grasp(Path::new(&depth), Path::new(&mask), Path::new(&camera), &args);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("grasp.png: already exists: pass --force"), "{}", stderr(&out));
+    assert!(out.stdout.is_empty(), "perception ran before the refusal");
+    assert_eq!(std::fs::read(&picture).unwrap(), drawn);
+    let out = grasp(Path::new(&depth), Path::new(&mask), Path::new(&camera), &[&args[..], &["--force"]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert_ne!(std::fs::read(&picture).unwrap(), drawn, "--force replaces it");
     // A picture that cannot be written is an error naming the file, after nothing was printed.
     let blocked = s.path("pictures/grasp.png/inside.png");
     let out = grasp(Path::new(&depth), Path::new(&mask), Path::new(&camera), &["--overlay", blocked.to_str().unwrap()]);

@@ -280,6 +280,10 @@ fn tagged_points_to_a_point_model_used_from_rust() {
     assert_eq!(sidecar["format"], "garmentflow-point/1");
     assert_eq!(sidecar["threshold"], 0.3);
     assert_eq!(sidecar["initialised_from"], init.to_str().unwrap());
+    // A second run into the folder would replace this model: refused unless resumed or forced.
+    let again = train("point", &model_dir, &[]);
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(!again.status.success() && stderr.contains("already holds a run: pass --resume"), "{stderr}");
 
     // Python's onnxruntime heatmap for one frame; Rust's logits and peak must agree with it.
     let depth_png = data.join("depth/G1__0004.png");

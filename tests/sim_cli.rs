@@ -31,9 +31,30 @@ fn recorded_garments_become_a_labelled_dataset() {
         assert_eq!(std::fs::read_dir(rec.join(g).join("depth")).unwrap().count(), 3);
         assert_eq!(std::fs::read_dir(rec.join(g).join("point")).unwrap().count(), 3, "the tag's label per frame");
     }
+    // Recording the same frames again is refused before anything is simulated; other garments
+    // may join the folder, but not frames of another camera.
+    let stderr = |out: &std::process::Output| String::from_utf8_lossy(&out.stderr).into_owned();
+    let out = garmentflow(&["sim", "record", "-o", rec.to_str().unwrap(), "--garments", "TS", "--frames", "3"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).contains("TS/rgb/000000.png: already exists (as do 5 more of the outputs)"),
+        "{}",
+        stderr(&out)
+    );
+    let camera = std::fs::read_to_string(rec.join("camera.yaml")).unwrap();
+    std::fs::write(rec.join("camera.yaml"), camera.replace("384.0, 0.0, 320.0", "385.0, 0.0, 320.0")).unwrap();
+    let out = garmentflow(&["sim", "record", "-o", rec.to_str().unwrap(), "--garments", "S1", "--frames", "1"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("camera.yaml: holds another camera's calibration"), "{}", stderr(&out));
+    assert!(!rec.join("S1").exists(), "a refused recording wrote frames");
+    std::fs::write(rec.join("camera.yaml"), camera).unwrap();
     let ds = temp("ds");
     let out = garmentflow(&["label", rec.to_str().unwrap(), "-o", ds.to_str().unwrap(), "--unseen", "C1"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // One dataset per folder: labelling into it again needs --force.
+    let again = garmentflow(&["label", rec.to_str().unwrap(), "-o", ds.to_str().unwrap(), "--unseen", "C1"]);
+    assert_eq!(again.status.code(), Some(1));
+    assert!(stderr(&again).contains("manifest.json: a dataset is already there: pass --force"), "{}", stderr(&again));
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ds.join("manifest.json")).unwrap()).unwrap();
     // Every frame shows the blue collar: none is left out for lack of a region.
@@ -55,6 +76,11 @@ fn a_scene_is_written_with_its_state_and_its_model_prints() {
     for f in ["camera.yaml", "rgb/000000.png", "depth/000000.png", "state.json"] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
+    let state = std::fs::read(dir.join("state.json")).unwrap();
+    let again = garmentflow(&["sim", "scene", "--scenario", "cr1", "-o", dir.to_str().unwrap()]);
+    assert_eq!(again.status.code(), Some(1), "another scene over this one");
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(std::fs::read(dir.join("state.json")).unwrap(), state);
     let out = garmentflow(&["sim", "world", "--scenario", "cr2", "--seed", "4"]);
     let xml = String::from_utf8(out.stdout).unwrap();
     assert_eq!(xml.matches("<flexcomp").count(), 2, "two garments in the model");
@@ -230,6 +256,9 @@ fn grasp_strategies_are_scored_by_the_physics_on_the_same_scenes() {
     assert!(charts.join("grasping-1.png").is_file());
     let page = std::fs::read_to_string(&page).unwrap();
     assert!(page.contains("## Table II: grasping") && page.contains("![grasping-1](grasping-1.png)"), "{page}");
+    let again = garmentflow(&["eval", "report", json.to_str().unwrap(), "--charts", charts.to_str().unwrap()]);
+    assert_eq!(again.status.code(), Some(1), "the charts drawn again without --force");
+    assert!(String::from_utf8_lossy(&again.stderr).contains("grasping-1.png: already exists"));
     let _ = std::fs::remove_dir_all(&charts);
     let _ = std::fs::remove_file(&json);
     // A profile that cannot segment new scenes, and an unknown strategy.

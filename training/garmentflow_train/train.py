@@ -51,6 +51,8 @@ def parse_args(argv):
                         "each validation (0: keep the running averages)")
     p.add_argument("--max-steps", type=int, default=0, help="stop after this many training steps (0: no limit)")
     p.add_argument("--resume", action="store_true", help="continue from the run folder's last.pt")
+    p.add_argument("--force", action="store_true",
+                   help="start a new run in a folder that holds one (its model and checkpoints are replaced)")
     p.add_argument("--init-from", type=Path, default=None,
                    help="start from the weights of another run's checkpoint of the same network (e.g. the "
                         "segmenter's best.pt for a point model: it already finds the region)")
@@ -105,6 +107,9 @@ def main(argv=None):
         args.epochs, args.batch, args.max_steps = 2, 2, 4
     if args.data is None:
         raise SystemExit("error: --data is required (or --smoke)")
+    if not (args.resume or args.force) and args.out.is_dir() and any(args.out.iterdir()):
+        raise SystemExit(f"error: {args.out}: already holds a run: pass --resume to carry it on, "
+                         "--force to replace it, or choose another folder")
     try:
         h, w = (int(v) for v in args.size.lower().split("x"))
     except ValueError:

@@ -130,6 +130,7 @@ impl HangingEval {
                     last_frames: None,
                     cell: None,
                     tree_log: None,
+                    force: false,
                 };
                 let run =
                     run_cell(&plan).map_err(|e| BenchError::Trial(format!("{garment} {config} seed {seed}: {e:#}")))?;

@@ -356,6 +356,25 @@ fn bar_chart(path: &Path, title: &str, groups: &[String], series: &[String], bar
     Ok(())
 }
 
+/// The charts [`charts`] draws for `records`: a benchmark's per region profile, as (benchmark,
+/// profile, file name).
+fn chart_list(records: &[TrialRecord]) -> Vec<(Benchmark, String, String)> {
+    let mut list = Vec::new();
+    for (benchmark, stem) in [(Benchmark::Grasping, "grasping"), (Benchmark::Hanging, "hanging")] {
+        let profiles: BTreeSet<&str> =
+            records.iter().filter(|r| r.benchmark == benchmark).map(|r| r.profile.as_str()).collect();
+        for (k, profile) in profiles.into_iter().enumerate() {
+            list.push((benchmark, profile.to_string(), format!("{stem}-{}.png", k + 1)));
+        }
+    }
+    list
+}
+
+/// The files [`charts`] writes for `records` in `dir` (to check before writing them).
+pub fn chart_files(records: &[TrialRecord], dir: &Path) -> Vec<std::path::PathBuf> {
+    chart_list(records).into_iter().map(|(_, _, name)| dir.join(name)).collect()
+}
+
 /// Writes `grasping-<n>.png` (success per configuration and method) and `hanging-<n>.png`
 /// (per garment, folded and crumpled), one per profile, into `dir`; the files written.
 pub fn charts(records: &[TrialRecord], dir: &Path) -> Result<Vec<std::path::PathBuf>, BenchError> {
@@ -365,72 +384,64 @@ pub fn charts(records: &[TrialRecord], dir: &Path) -> Result<Vec<std::path::Path
         source: Some(e),
     })?;
     let mut written = Vec::new();
-    for (benchmark, stem) in [(Benchmark::Grasping, "grasping"), (Benchmark::Hanging, "hanging")] {
-        let of: Vec<&TrialRecord> = records.iter().filter(|r| r.benchmark == benchmark).collect();
-        let profiles: BTreeSet<&str> = of.iter().map(|r| r.profile.as_str()).collect();
-        for (k, profile) in profiles.iter().enumerate() {
-            let these: Vec<&TrialRecord> = of.iter().copied().filter(|r| r.profile == *profile).collect();
-            let (groups, series, bars): (Vec<String>, Vec<String>, Vec<Bar>) = match benchmark {
-                Benchmark::Grasping => {
-                    let configs: Vec<String> = CONFIGURATIONS
-                        .iter()
-                        .filter(|c| these.iter().any(|r| r.configuration == **c))
-                        .map(|c| c.to_string())
-                        .collect();
-                    let methods = methods_of(&these);
-                    let bars = configs
-                        .iter()
-                        .enumerate()
-                        .flat_map(|(g, c)| {
-                            let these = &these;
-                            methods.iter().enumerate().map(move |(s, m)| Bar {
-                                group: g,
-                                series: s,
-                                rate: Rate::of(
-                                    these.iter().copied().filter(|r| &r.method == m && &r.configuration == c),
-                                ),
-                            })
+    for (benchmark, profile, name) in chart_list(records) {
+        let these: Vec<&TrialRecord> =
+            records.iter().filter(|r| r.benchmark == benchmark && r.profile == profile).collect();
+        let (groups, series, bars): (Vec<String>, Vec<String>, Vec<Bar>) = match benchmark {
+            Benchmark::Grasping => {
+                let configs: Vec<String> = CONFIGURATIONS
+                    .iter()
+                    .filter(|c| these.iter().any(|r| r.configuration == **c))
+                    .map(|c| c.to_string())
+                    .collect();
+                let methods = methods_of(&these);
+                let bars = configs
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(g, c)| {
+                        let these = &these;
+                        methods.iter().enumerate().map(move |(s, m)| Bar {
+                            group: g,
+                            series: s,
+                            rate: Rate::of(these.iter().copied().filter(|r| &r.method == m && &r.configuration == c)),
                         })
-                        .collect();
-                    let names = methods.iter().map(|m| display_name(m).to_string()).collect();
-                    (configs, names, bars)
-                }
-                Benchmark::Hanging => {
-                    let garments: Vec<String> = GARMENTS
-                        .iter()
-                        .filter(|g| these.iter().any(|r| r.garment == **g))
-                        .map(|g| g.to_string())
-                        .collect();
-                    let configs: Vec<String> = ["fd", "cr"]
-                        .iter()
-                        .filter(|c| these.iter().any(|r| r.configuration == **c))
-                        .map(|c| c.to_string())
-                        .collect();
-                    let bars = garments
-                        .iter()
-                        .enumerate()
-                        .flat_map(|(g, name)| {
-                            let these = &these;
-                            configs.iter().enumerate().map(move |(s, c)| Bar {
-                                group: g,
-                                series: s,
-                                rate: Rate::of(
-                                    these.iter().copied().filter(|r| &r.garment == name && &r.configuration == c),
-                                ),
-                            })
+                    })
+                    .collect();
+                let names = methods.iter().map(|m| display_name(m).to_string()).collect();
+                (configs, names, bars)
+            }
+            Benchmark::Hanging => {
+                let garments: Vec<String> =
+                    GARMENTS.iter().filter(|g| these.iter().any(|r| r.garment == **g)).map(|g| g.to_string()).collect();
+                let configs: Vec<String> = ["fd", "cr"]
+                    .iter()
+                    .filter(|c| these.iter().any(|r| r.configuration == **c))
+                    .map(|c| c.to_string())
+                    .collect();
+                let bars = garments
+                    .iter()
+                    .enumerate()
+                    .flat_map(|(g, name)| {
+                        let these = &these;
+                        configs.iter().enumerate().map(move |(s, c)| Bar {
+                            group: g,
+                            series: s,
+                            rate: Rate::of(
+                                these.iter().copied().filter(|r| &r.garment == name && &r.configuration == c),
+                            ),
                         })
-                        .collect();
-                    (garments, configs, bars)
-                }
-            };
-            let path = dir.join(format!("{stem}-{}.png", k + 1));
-            let title = format!(
-                "{} · {profile}",
-                if benchmark == Benchmark::Grasping { "Table II: grasp success" } else { "Table III: hanging success" }
-            );
-            bar_chart(&path, &title, &groups, &series, &bars)?;
-            written.push(path);
-        }
+                    })
+                    .collect();
+                (garments, configs, bars)
+            }
+        };
+        let path = dir.join(name);
+        let title = format!(
+            "{} · {profile}",
+            if benchmark == Benchmark::Grasping { "Table II: grasp success" } else { "Table III: hanging success" }
+        );
+        bar_chart(&path, &title, &groups, &series, &bars)?;
+        written.push(path);
     }
     Ok(written)
 }
@@ -541,7 +552,8 @@ pub fn page(
     if let Some(dir) = charts.first().and_then(|c| c.parent()) {
         command += &format!(" --charts {}", dir.display());
     }
-    command += &format!(" --page {}", page.display());
+    // The page is committed: rewriting it replaces it.
+    command += &format!(" --page {} --force", page.display());
     let _ = writeln!(
         out,
         "This page is written by `{command}` from the committed result files below; nothing in it is \

@@ -89,6 +89,8 @@ pub struct LabelOptions {
     pub seed: u64,
     /// Frames whose mask has fewer pixels are left out (and counted).
     pub min_pixels: usize,
+    /// Replace a dataset already in the output folder (its manifest; refused otherwise).
+    pub replace: bool,
 }
 
 /// Which part of the dataset a frame is in.
@@ -184,8 +186,11 @@ pub fn label(
         return Err(InputError::new(out, format!("val fraction {} is not in [0, 1)", options.val_fraction)));
     }
     let manifest_path = out.join("manifest.json");
-    if manifest_path.exists() {
-        return Err(InputError::new(&manifest_path, "a dataset is already there: choose another output folder"));
+    if manifest_path.exists() && !options.replace {
+        return Err(InputError::new(
+            &manifest_path,
+            "a dataset is already there: pass --force to replace it, or choose another output folder",
+        ));
     }
     for sub in ["depth", "mask"] {
         std::fs::create_dir_all(out.join(sub))

@@ -5,6 +5,9 @@
 //!
 //! Streams that must survive a crash as far as they got (the MCAP recorder, the tree logs) are
 //! not written this way: they append and their readers take what is complete.
+//!
+//! Nor is an output replaced unless the user asked: [`refuse_existing`] is each command's check,
+//! before any work, that what it is about to write is not there yet (or that `--force` was given).
 
 use std::fs::File;
 use std::io::Write;
@@ -84,6 +87,36 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), InputError> {
     file.commit()
 }
 
+/// Refuses to write over outputs that are already there unless `force` (the commands' `--force`):
+/// `paths` are what a command is about to write, each a file, or a folder that counts as taken
+/// when anything is in it. Called before any work starts, so that a refused command has written
+/// nothing; the error names the first output taken and counts the others.
+pub fn refuse_existing<P: AsRef<Path>>(paths: impl IntoIterator<Item = P>, force: bool) -> Result<(), InputError> {
+    if force {
+        return Ok(());
+    }
+    let mut taken = paths.into_iter().filter(|p| is_taken(p.as_ref()));
+    let Some(first) = taken.next() else { return Ok(()) };
+    let first = first.as_ref();
+    let what = if first.is_dir() { "already holds files" } else { "already exists" };
+    let others = match taken.count() {
+        0 => String::new(),
+        n => format!(" (as do {n} more of the outputs)"),
+    };
+    Err(InputError::new(first, format!("{what}{others}: pass --force to replace, or choose another path")))
+}
+
+/// Whether `path` holds something: any file (a link too, dangling or not), or a folder with
+/// anything in it (an unreadable folder counts as full: nothing in it is known to be safe to
+/// replace).
+fn is_taken(path: &Path) -> bool {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => std::fs::read_dir(path).map_or(true, |mut d| d.next().is_some()),
+        Ok(_) => true,
+        Err(_) => false,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -120,6 +153,25 @@ mod tests {
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "the abandoned temporary is removed");
         let e = write_atomic(&dir.join("missing/x.json"), b"x").unwrap_err().to_string();
         assert!(e.contains("missing/x.json") && e.contains("cannot write"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn an_output_already_there_is_refused_without_force_and_an_empty_folder_is_free() {
+        let dir = dir("refuse");
+        let file = dir.join("overlay.png");
+        let folder = dir.join("dataset");
+        std::fs::create_dir_all(&folder).unwrap();
+        // Nothing there yet, and an empty folder: free.
+        refuse_existing([&file, &folder], false).unwrap();
+        std::fs::write(&file, b"x").unwrap();
+        std::fs::write(folder.join("manifest.json"), b"{}").unwrap();
+        let e = refuse_existing([&file, &folder], false).unwrap_err().to_string();
+        assert!(e.contains("overlay.png") && e.contains("already exists") && e.contains("--force"), "{e}");
+        assert!(e.contains("1 more"), "{e}");
+        let e = refuse_existing([&folder], false).unwrap_err().to_string();
+        assert!(e.contains("dataset") && e.contains("already holds files"), "{e}");
+        refuse_existing([&file, &folder], true).unwrap();
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

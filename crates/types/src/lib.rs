@@ -14,7 +14,7 @@ pub mod peg;
 pub mod png_io;
 pub mod rng;
 
-pub use atomic_file::{write_atomic, AtomicFile};
+pub use atomic_file::{refuse_existing, write_atomic, AtomicFile};
 pub use camera::CameraModel;
 pub use error::InputError;
 pub use geometry::{Pca, Point3, Pose};

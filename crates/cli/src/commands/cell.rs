@@ -59,6 +59,9 @@ enum CellAction {
         /// Write the frame here (PNG; folders created).
         #[arg(short, long)]
         output: Option<std::path::PathBuf>,
+        /// Replace an -o file that already exists (refused otherwise, before the cell is asked).
+        #[arg(long, requires = "output")]
+        force: bool,
     },
 }
 
@@ -66,7 +69,13 @@ enum CellAction {
 pub fn run(args: &CellArgs) -> ExitCode {
     let request = match &args.action {
         CellAction::Watch => return watch(args),
-        CellAction::Tap { name, output } => return tap(args, name, output.as_deref()),
+        CellAction::Tap { name, output, force } => {
+            if let Err(e) = garmentflow_types::refuse_existing(output, *force) {
+                eprintln!("error: {e}");
+                return ExitCode::from(1);
+            }
+            return tap(args, name, output.as_deref());
+        }
         CellAction::Status => Request::Status,
         CellAction::Pause => Request::Pause,
         CellAction::Resume => Request::Resume,

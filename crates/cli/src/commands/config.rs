@@ -47,6 +47,9 @@ enum ConfigAction {
         /// Where to write it (default: standard output).
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// Replace an -o file that already exists (refused otherwise).
+        #[arg(long, requires = "output")]
+        force: bool,
     },
 }
 
@@ -54,8 +57,11 @@ enum ConfigAction {
 pub fn run(args: &ConfigArgs) -> ExitCode {
     match &args.action {
         ConfigAction::Check { dataflows } => check(dataflows),
-        ConfigAction::Deploy { dataflow, machines, others, working_dirs, output } => {
-            match write_deployed(dataflow, machines, others, working_dirs, output.as_deref()) {
+        ConfigAction::Deploy { dataflow, machines, others, working_dirs, output, force } => {
+            let written = garmentflow_types::refuse_existing(output, *force)
+                .map_err(eyre::Report::from)
+                .and_then(|()| write_deployed(dataflow, machines, others, working_dirs, output.as_deref()));
+            match written {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
                     eprintln!("error: {e:#}");

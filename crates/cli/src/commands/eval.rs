@@ -60,6 +60,9 @@ enum What {
         /// Also write the scores as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Replace a --json file that already exists (refused otherwise, before scoring).
+        #[arg(long, requires = "json")]
+        force: bool,
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
@@ -165,6 +168,9 @@ enum What {
         /// oldest first: the page compares each with FILES and keeps its tables, newest first.
         #[arg(long, requires = "page")]
         earlier: Vec<PathBuf>,
+        /// Replace a page or charts already there (refused otherwise, before any is written).
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -195,7 +201,9 @@ fn segmentation(
     splits: &[String],
     json: Option<&Path>,
     threads: usize,
+    force: bool,
 ) -> Result<(), InputError> {
+    garmentflow_types::refuse_existing(json, force)?;
     let splits: Vec<Split> =
         splits.iter().map(|s| split_of(s)).collect::<Result<_, _>>().map_err(|e| InputError::new(data, e))?;
     let manifest = read_manifest(data)?;
@@ -296,8 +304,11 @@ fn report_files(
     earlier: &[PathBuf],
     charts: Option<&Path>,
     page: Option<&Path>,
+    force: bool,
 ) -> Result<(), BenchError> {
     let records = report::read_all(files)?;
+    let chart_files = charts.map(|dir| report::chart_files(&records, dir)).unwrap_or_default();
+    garmentflow_types::refuse_existing(page.iter().copied().map(Path::to_path_buf).chain(chart_files), force)?;
     let tables = report::markdown(&records);
     print!("{tables}");
     let written = match charts {
@@ -320,8 +331,8 @@ fn report_files(
 /// Runs `garmentflow eval`.
 pub fn run(args: &EvalArgs) -> ExitCode {
     let result = match &args.what {
-        What::Segmentation { model, data, splits, json, threads } => {
-            segmentation(model, data, splits, json.as_deref(), *threads).map_err(|e| e.to_string())
+        What::Segmentation { model, data, splits, json, threads, force } => {
+            segmentation(model, data, splits, json.as_deref(), *threads, *force).map_err(|e| e.to_string())
         }
         What::Grasping {
             layout,
@@ -395,8 +406,8 @@ pub fn run(args: &EvalArgs) -> ExitCode {
             Ok(())
         })()
         .map_err(report_error),
-        What::Report { files, charts, page, earlier } => {
-            report_files(files, earlier, charts.as_deref(), page.as_deref()).map_err(report_error)
+        What::Report { files, charts, page, earlier, force } => {
+            report_files(files, earlier, charts.as_deref(), page.as_deref(), *force).map_err(report_error)
         }
     };
     match result {

@@ -72,6 +72,9 @@ pub struct GraspArgs {
     /// gripper's axes, with a legend (folders created). Written when a grasp is found (exit 0).
     #[arg(long, value_name = "OUT.png")]
     overlay: Option<PathBuf>,
+    /// Replace an --overlay file that already exists (refused otherwise, before any work).
+    #[arg(long)]
+    force: bool,
 }
 
 fn parse_strategy_name(s: &str) -> Result<String, String> {
@@ -83,6 +86,9 @@ fn parse_strategy_name(s: &str) -> Result<String, String> {
 
 /// Runs the command and maps the outcome to the exit status contract.
 pub fn run(args: &GraspArgs) -> ExitCode {
+    if let Err(e) = garmentflow_types::refuse_existing(&args.overlay, args.force) {
+        return fail(1, &e.to_string());
+    }
     let frame = match load_depth_frame(&args.depth, &args.camera) {
         Ok(frame) => frame,
         Err(e) => return fail(1, &e.to_string()),

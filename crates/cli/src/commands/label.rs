@@ -21,9 +21,13 @@ pub struct LabelArgs {
     /// recording with `camera/image` and `camera/depth` (the garment is the file's stem).
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
-    /// The dataset folder to write (`depth/`, `mask/`, `manifest.json`).
+    /// The dataset folder to write (`depth/`, `mask/`, `manifest.json`): one dataset per folder.
     #[arg(short, long)]
     output: PathBuf,
+    /// Replace the dataset already in the folder (its manifest; files the new one does not
+    /// list stay but are not part of the dataset).
+    #[arg(long)]
+    force: bool,
     /// Region profile whose `tag_colour` is the painted region's HSV range.
     #[arg(long, env = "GARMENTFLOW_PROFILE", default_value = "config/regions/collar.yaml")]
     profile: PathBuf,
@@ -110,6 +114,7 @@ fn run_inner(args: &LabelArgs) -> Result<(), InputError> {
         val_fraction: args.val_fraction,
         seed: args.seed,
         min_pixels: args.min_pixels,
+        replace: args.force,
     };
     let progress = Progress::new(frames.len() as u64, "frames");
     let m = label(

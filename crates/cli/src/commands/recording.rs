@@ -21,6 +21,9 @@ pub struct RecordArgs {
     /// The MCAP file to write.
     #[arg(short, long)]
     output: PathBuf,
+    /// Replace an --output recording that already exists (refused otherwise, before the run).
+    #[arg(long)]
+    force: bool,
     /// Only these outputs (`node/output`, repeatable); default: every output of every node.
     #[arg(long = "topic")]
     topics: Vec<String>,
@@ -49,6 +52,10 @@ pub struct ReplayArgs {
     /// Record the replayed run's outputs to this MCAP file (compare it with the recording).
     #[arg(short, long)]
     output: Option<PathBuf>,
+    /// Replace the replayed run's recording when it already exists (refused otherwise, before
+    /// the run; `--check` without --output records to out/<recording>.replay.mcap).
+    #[arg(long)]
+    force: bool,
     /// Passed to `dora run --stop-after` (e.g. 30s).
     #[arg(long)]
     stop_after: Option<String>,
@@ -186,11 +193,14 @@ fn all_outputs(doc: &Value) -> Vec<String> {
     out
 }
 
-fn recorder_node(output: &Path, dataflow: Option<&Path>, topics: &[String]) -> Value {
+fn recorder_node(output: &Path, dataflow: Option<&Path>, topics: &[String], force: bool) -> Value {
     let exe = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("garmentflow"));
     let mut args = format!("node record --output {}", absolute(output).display());
     if let Some(d) = dataflow {
         args += &format!(" --dataflow {}", absolute(d).display());
+    }
+    if force {
+        args += " --force";
     }
     let mut inputs = Mapping::new();
     for t in topics {
@@ -314,6 +324,9 @@ pub fn record(args: &RecordArgs) -> ExitCode {
     if args.looping && !loop_cameras(&mut doc) {
         return fail(format!("{}: --loop: no replay camera (`node camera --frames`) to loop", args.dataflow.display()));
     }
+    if let Err(e) = garmentflow_types::refuse_existing([&args.output], args.force) {
+        return fail(e);
+    }
     if let Err(e) = create_parent(&args.output) {
         return fail(e);
     }
@@ -321,7 +334,7 @@ pub fn record(args: &RecordArgs) -> ExitCode {
     let written = written_beside(&args.dataflow, &stem, "record");
     // The recording carries the dataflow that ran (with its --loop, say), recorder and all: a
     // replay drops the recorder.
-    let recorder = recorder_node(&args.output, Some(&written), &topics);
+    let recorder = recorder_node(&args.output, Some(&written), &topics, args.force);
     nodes(&mut doc).push(recorder);
     write_and_run(&doc, &written, &args.dataflow, args.stop_after.as_deref())
 }
@@ -405,6 +418,9 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
         (None, true) => Some(PathBuf::from(format!("out/{stem}.replay.mcap"))),
         (None, false) => None,
     };
+    if let Err(e) = garmentflow_types::refuse_existing(&output, args.force) {
+        return fail(e.to_string());
+    }
     if let Some(Err(e)) = output.as_deref().map(create_parent) {
         return fail(e);
     }
@@ -436,7 +452,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
         None
     };
     if let Some(out) = &output {
-        nodes(&mut doc).push(recorder_node(out, None, &replayed));
+        nodes(&mut doc).push(recorder_node(out, None, &replayed, args.force));
     }
     let written = written_beside(&beside, &stem, "replay");
     if let Err(e) = run_written(&doc, &written, &beside, args.stop_after.as_deref()) {

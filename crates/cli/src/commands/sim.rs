@@ -26,6 +26,10 @@ pub struct SimArgs {
     /// The cell layout.
     #[arg(long, env = "GARMENTFLOW_SIM", default_value = "config/sim.yaml", global = true)]
     layout: PathBuf,
+    /// Replace outputs that are already there (a scene's files, recorded frames, a transcript,
+    /// last frames); refused otherwise, before any work.
+    #[arg(long, global = true)]
+    force: bool,
     #[command(subcommand)]
     command: SimCommand,
 }
@@ -197,10 +201,33 @@ fn write_frame(dir: &Path, name: &str, frame: &Frame) -> Result<(), Failure> {
     Ok(())
 }
 
-fn copy_camera(layout: &CellLayout, dir: &Path) -> Result<(), Failure> {
+/// The frame files `write_frame` writes first: one being there means the frame is.
+fn frame_files(dir: &Path, name: &str) -> [PathBuf; 2] {
+    ["rgb", "depth"].map(|sub| dir.join(sub).join(format!("{name}.png")))
+}
+
+/// Puts the layout's camera calibration in the folder. A folder that already holds another
+/// camera's is refused without `force`: frames of two calibrations do not make one recording.
+fn copy_camera(layout: &CellLayout, dir: &Path, force: bool) -> Result<(), Failure> {
     std::fs::create_dir_all(dir).map_err(|e| InputError::new(dir, e.to_string()))?;
     let source = &layout.camera_file;
-    std::fs::copy(source, dir.join("camera.yaml")).map_err(|e| InputError::new(source, e.to_string()))?;
+    let target = dir.join("camera.yaml");
+    let wanted = std::fs::read(source).map_err(|e| InputError::io(source, "cannot read", e))?;
+    match std::fs::read(&target) {
+        Ok(held) if held == wanted => return Ok(()),
+        Ok(_) if !force => {
+            return Err(InputError::new(
+                &target,
+                format!(
+                    "holds another camera's calibration than {}: pass --force to replace it, or choose another folder",
+                    source.display()
+                ),
+            )
+            .into())
+        }
+        _ => {}
+    }
+    garmentflow_types::write_atomic(&target, &wanted)?;
     Ok(())
 }
 
@@ -233,6 +260,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             last_frames: last_frames.clone(),
             cell: cell.clone(),
             tree_log: tree_log.clone(),
+            force: args.force,
         };
         let run = run_cell(&plan).map_err(|e| Failure::Run(format!("{e:#}")))?;
         println!("{}", run.summary());
@@ -246,9 +274,12 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             print!("{}", cell.mjcf());
         }
         SimCommand::Scene { scene: s, output } => {
+            let mut files = frame_files(output, "000000").to_vec();
+            files.push(output.join("state.json"));
+            garmentflow_types::refuse_existing(&files, args.force)?;
             let (cell, drops) = Scenario::named(&s.scenario, s.seed, s.garment.as_deref())?.build_counted(&layout)?;
             let frame = render(&cell, &mut Rng::new(s.seed));
-            copy_camera(&layout, output)?;
+            copy_camera(&layout, output, args.force)?;
             write_frame(output, "000000", &frame)?;
             let state = serde_json::to_string(&cell.save()).map_err(|e| SimError::State(e.to_string()))?;
             garmentflow_types::write_atomic(&output.join("state.json"), state.as_bytes())?;
@@ -271,13 +302,16 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             for s in scenarios {
                 Scenario::named(s, *first_seed, None)?;
             }
-            copy_camera(&layout, output)?;
             let mut items = Vec::new();
             for spec in &specs {
                 for s in scenarios {
                     items.extend((0..*seeds).map(|k| (spec.name.clone(), s.clone(), first_seed.saturating_add(k))));
                 }
             }
+            // More garments or seeds may join a folder; the scenes already in it stay.
+            let files = items.iter().flat_map(|(g, s, seed)| frame_files(&output.join(g), &format!("{s}_{seed}")));
+            garmentflow_types::refuse_existing(files, args.force)?;
+            copy_camera(&layout, output, args.force)?;
             let progress = Progress::new(items.len() as u64, "scenes");
             let written = in_parallel(&items, *jobs, |(garment, scenario, seed)| -> Result<(), Failure> {
                 let cell = Scenario::named(scenario, *seed, Some(garment))?.build(&layout)?;
@@ -292,7 +326,11 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
         }
         SimCommand::Record { output, garments, frames, fps, seed } => {
             let specs = garment_specs(garments)?;
-            copy_camera(&layout, output)?;
+            let files = specs
+                .iter()
+                .flat_map(|g| (0..*frames).flat_map(move |k| frame_files(&output.join(&g.name), &format!("{k:06}"))));
+            garmentflow_types::refuse_existing(files, args.force)?;
+            copy_camera(&layout, output, args.force)?;
             let progress = Progress::new((specs.len() * *frames) as u64, "frames");
             for (i, spec) in specs.iter().enumerate() {
                 let dir = output.join(&spec.name);

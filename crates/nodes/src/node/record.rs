@@ -21,6 +21,9 @@ pub struct RecordArgs {
     /// the recorder's own writing (`garmentflow latency`; such a file cannot be replayed).
     #[arg(long)]
     timing_only: bool,
+    /// Replace an --output recording that already exists (the node refuses to start otherwise).
+    #[arg(long)]
+    force: bool,
 }
 
 impl Node for RecordNode {
@@ -33,7 +36,10 @@ impl Node for RecordNode {
 
     fn build(args: RecordArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
         let dataflow = args.dataflow.map(|d| ctx.path(&d));
-        let recorder = Recorder::create(&ctx.path(&args.output), dataflow.as_deref())?;
+        let output = ctx.path(&args.output);
+        // A recording is data: a second run with the same file keeps the first's.
+        garmentflow_types::refuse_existing([&output], args.force)?;
+        let recorder = Recorder::create(&output, dataflow.as_deref())?;
         Ok(Launch::Stage(Box::new(if args.timing_only { recorder.timing_only() } else { recorder })))
     }
 

@@ -38,6 +38,18 @@ pub struct VizArgs {
     /// Log the images of every n-th frame the perception used (1: every one).
     #[arg(long, env = "GARMENTFLOW_VIZ_EVERY", default_value_t = 1)]
     viz_every: u64,
+    /// Replace a `.rrd` file that is already there (the node refuses to start otherwise). The
+    /// shipped dataflows set it: their log is the last run's view, the tree log keeps every run.
+    #[arg(
+        long = "viz-force",
+        env = "GARMENTFLOW_VIZ_FORCE",
+        default_value_t = false,
+        num_args = 0..=1,
+        default_missing_value = "true",
+        action = clap::ArgAction::Set,
+        value_parser = clap::builder::FalseyValueParser::new()
+    )]
+    viz_force: bool,
     #[command(flatten)]
     camera: CameraArg,
     #[command(flatten)]
@@ -71,6 +83,9 @@ impl Node for VizNode {
         } else {
             ctx.path(Path::new(&args.viz)).to_string_lossy().into_owned()
         };
+        if !target.contains("://") {
+            garmentflow_types::refuse_existing([&target], args.viz_force)?;
+        }
         let stage = VizStage::open(&target, args.camera.load(ctx)?, args.robot.load(ctx)?, args.viz_every)?;
         Ok(Launch::Stage(Box::new(stage)))
     }
