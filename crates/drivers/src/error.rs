@@ -1,19 +1,22 @@
 //! Driver errors: what went wrong with the connection or the peer, in one line.
 
-use std::fmt;
-
 /// Why a driver call failed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DriverError {
     /// The device could not be reached or opened.
+    #[error("cannot connect: {0}")]
     Connect(String),
     /// The connection was lost.
+    #[error("disconnected: {0}")]
     Disconnected(String),
     /// The device did not answer in time.
+    #[error("timeout: {0}")]
     Timeout(String),
     /// The device answered something the protocol does not allow.
+    #[error("protocol error: {0}")]
     Protocol(String),
     /// The device refused the command, or the command cannot be expressed.
+    #[error("refused: {0}")]
     Refused(String),
 }
 
@@ -28,17 +31,3 @@ impl DriverError {
         }
     }
 }
-
-impl fmt::Display for DriverError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            DriverError::Connect(m) => write!(f, "cannot connect: {m}"),
-            DriverError::Disconnected(m) => write!(f, "disconnected: {m}"),
-            DriverError::Timeout(m) => write!(f, "timeout: {m}"),
-            DriverError::Protocol(m) => write!(f, "protocol error: {m}"),
-            DriverError::Refused(m) => write!(f, "refused: {m}"),
-        }
-    }
-}
-
-impl std::error::Error for DriverError {}

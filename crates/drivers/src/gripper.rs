@@ -40,8 +40,8 @@ pub struct GripperReading {
 
 impl GripperReading {
     /// Parses a `STATE` line.
-    pub fn parse(line: &str) -> Result<Self, String> {
-        let bad = || format!("malformed STATE line `{line}`");
+    pub fn parse(line: &str) -> Result<Self, DriverError> {
+        let bad = || DriverError::Protocol(format!("malformed STATE line `{line}`"));
         let mut parts = line.splitn(5, ' ');
         if parts.next() != Some("STATE") {
             return Err(bad());
@@ -114,6 +114,6 @@ impl GripperDriver {
     /// Asks for the state.
     pub fn state(&mut self) -> Result<GripperReading, DriverError> {
         let reply = self.request("STATUS")?;
-        GripperReading::parse(&reply).map_err(DriverError::Protocol)
+        GripperReading::parse(&reply)
     }
 }

@@ -6,6 +6,8 @@
 
 use std::io::{self, Read, Write};
 
+use crate::DriverError;
+
 /// Package types.
 pub mod kind {
     /// `V`: request protocol version (u16) → accepted (u8).
@@ -153,10 +155,13 @@ pub enum Value {
 }
 
 /// Decodes the values of a data package after its recipe id.
-pub fn decode(types: &[DataType], mut bytes: &[u8]) -> Result<Vec<Value>, String> {
+pub fn decode(types: &[DataType], mut bytes: &[u8]) -> Result<Vec<Value>, DriverError> {
     let expected: usize = types.iter().map(|t| t.size()).sum();
     if bytes.len() != expected {
-        return Err(format!("data package of {} bytes, the recipe needs {expected}", bytes.len()));
+        return Err(DriverError::Protocol(format!(
+            "data package of {} bytes, the recipe needs {expected}",
+            bytes.len()
+        )));
     }
     let mut take = |n: usize| {
         let (head, rest) = bytes.split_at(n);
@@ -185,9 +190,9 @@ pub fn decode(types: &[DataType], mut bytes: &[u8]) -> Result<Vec<Value>, String
 }
 
 /// Encodes values of the given types (the peer's side of [`decode`]).
-pub fn encode(types: &[DataType], values: &[Value]) -> Result<Vec<u8>, String> {
+pub fn encode(types: &[DataType], values: &[Value]) -> Result<Vec<u8>, DriverError> {
     if types.len() != values.len() {
-        return Err(format!("{} values for {} types", values.len(), types.len()));
+        return Err(DriverError::Protocol(format!("{} values for {} types", values.len(), types.len())));
     }
     let mut out = Vec::new();
     for (t, v) in types.iter().zip(values) {
@@ -201,7 +206,7 @@ pub fn encode(types: &[DataType], values: &[Value]) -> Result<Vec<u8>, String> {
             _ => 1,
         };
         if nums.len() != count {
-            return Err(format!("{} needs {count} numbers, got {}", t.name(), nums.len()));
+            return Err(DriverError::Protocol(format!("{} needs {count} numbers, got {}", t.name(), nums.len())));
         }
         for x in nums {
             match t {
@@ -229,8 +234,8 @@ pub struct TextMessage {
 
 impl TextMessage {
     /// Decodes a `M` payload.
-    pub fn decode(p: &[u8]) -> Result<Self, String> {
-        let bad = || "malformed RTDE text message".to_string();
+    pub fn decode(p: &[u8]) -> Result<Self, DriverError> {
+        let bad = || DriverError::Protocol("malformed RTDE text message".to_string());
         let n = *p.first().ok_or_else(bad)? as usize;
         let message = p.get(1..1 + n).ok_or_else(bad)?;
         let m = *p.get(1 + n).ok_or_else(bad)? as usize;

@@ -102,18 +102,18 @@ impl UrState {
 
     /// The state in a data package's values (after its recipe id), decoded with the recipe's
     /// `types`.
-    pub fn from_data(types: &[DataType], bytes: &[u8]) -> Result<Self, String> {
+    pub fn from_data(types: &[DataType], bytes: &[u8]) -> Result<Self, DriverError> {
         Self::from_values(&decode(types, bytes)?)
     }
 
-    fn from_values(v: &[Value]) -> Result<Self, String> {
+    fn from_values(v: &[Value]) -> Result<Self, DriverError> {
         let scalar = |i: usize| match v.get(i) {
             Some(Value::Scalar(x)) => Ok(*x),
-            _ => Err(format!("RTDE output {} is not a scalar", OUTPUTS[i])),
+            _ => Err(DriverError::Protocol(format!("RTDE output {} is not a scalar", OUTPUTS[i]))),
         };
         let six = |i: usize| match v.get(i) {
             Some(Value::Vector(x)) if x.len() == 6 => Ok([x[0], x[1], x[2], x[3], x[4], x[5]]),
-            _ => Err(format!("RTDE output {} is not a 6-vector", OUTPUTS[i])),
+            _ => Err(DriverError::Protocol(format!("RTDE output {} is not a 6-vector", OUTPUTS[i]))),
         };
         Ok(Self {
             timestamp: scalar(0)?,
@@ -224,7 +224,7 @@ fn request(s: &mut TcpStream, kind: u8, payload: &[u8], messages: &mut Messages)
             return Ok(p.payload);
         }
         if p.kind == rtde::kind::TEXT_MESSAGE {
-            messages.push(TextMessage::decode(&p.payload).map_err(DriverError::Protocol)?);
+            messages.push(TextMessage::decode(&p.payload)?);
         }
     }
     Err(DriverError::Protocol(format!(
@@ -308,13 +308,13 @@ impl UrDriver {
 
     /// `movej` to `q` (rad) at joint acceleration `a` and speed `v`.
     pub fn move_joints(&mut self, id: u32, q: &[f64; 6], a: f64, v: f64) -> Result<(), DriverError> {
-        let program = urscript::movej(id, q, a, v).map_err(DriverError::Refused)?;
+        let program = urscript::movej(id, q, a, v)?;
         self.send_script(&program)
     }
 
     /// `movel` to the flange pose `p` at tool acceleration `a` and speed `v`.
     pub fn move_linear(&mut self, id: u32, p: &[f64; 6], a: f64, v: f64) -> Result<(), DriverError> {
-        let program = urscript::movel(id, p, a, v).map_err(DriverError::Refused)?;
+        let program = urscript::movel(id, p, a, v)?;
         self.send_script(&program)
     }
 
@@ -344,7 +344,7 @@ fn read_stream(mut rtde: TcpStream, recipe: u8, types: Vec<DataType>, shared: Ar
                 match UrState::from_data(&types, &p.payload[1..]) {
                     Ok(state) => s.latest = Some((state, Instant::now())),
                     Err(e) => {
-                        s.error = Some(DriverError::Protocol(e));
+                        s.error = Some(e);
                         return;
                     }
                 }

@@ -8,18 +8,20 @@ pub const ID_REGISTER: &str = "output_int_register_0";
 /// The boolean register that is true while a motion program runs.
 pub const BUSY_REGISTER: &str = "output_bit_register_64";
 
-fn checked(values: &[f64], what: &str) -> Result<String, String> {
+use crate::DriverError;
+
+fn checked(values: &[f64], what: &str) -> Result<String, DriverError> {
     if let Some(x) = values.iter().find(|x| !x.is_finite()) {
-        return Err(format!("{what} contains {x}, which URScript cannot take"));
+        return Err(DriverError::Refused(format!("{what} contains {x}, which URScript cannot take")));
     }
     Ok(values.iter().map(|x| format!("{x:.6}")).collect::<Vec<_>>().join(", "))
 }
 
-fn speeds(a: f64, v: f64) -> Result<(), String> {
+fn speeds(a: f64, v: f64) -> Result<(), DriverError> {
     if a.is_finite() && a > 0.0 && v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(format!("acceleration {a} and speed {v} must be positive"))
+        Err(DriverError::Refused(format!("acceleration {a} and speed {v} must be positive")))
     }
 }
 
@@ -32,14 +34,14 @@ fn motion_program(id: u32, motion: &str) -> String {
 }
 
 /// `movej` to joint angles `q` (rad) with acceleration `a` (rad/s²) and speed `v` (rad/s).
-pub fn movej(id: u32, q: &[f64; 6], a: f64, v: f64) -> Result<String, String> {
+pub fn movej(id: u32, q: &[f64; 6], a: f64, v: f64) -> Result<String, DriverError> {
     speeds(a, v)?;
     Ok(motion_program(id, &format!("movej([{}], a={a:.6}, v={v:.6})", checked(q, "a joint target")?)))
 }
 
 /// `movel` to the flange pose `p` (`[x, y, z, rx, ry, rz]`, base frame, TCP offset zero) with
 /// acceleration `a` (m/s²) and speed `v` (m/s).
-pub fn movel(id: u32, p: &[f64; 6], a: f64, v: f64) -> Result<String, String> {
+pub fn movel(id: u32, p: &[f64; 6], a: f64, v: f64) -> Result<String, DriverError> {
     speeds(a, v)?;
     Ok(motion_program(id, &format!("movel(p[{}], a={a:.6}, v={v:.6})", checked(p, "a pose target")?)))
 }
@@ -68,7 +70,7 @@ mod tests {
 
     #[test]
     fn non_finite_or_non_positive_values_are_refused() {
-        assert!(movej(1, &[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], 1.0, 1.0).unwrap_err().contains("NaN"));
+        assert!(movej(1, &[f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0], 1.0, 1.0).unwrap_err().to_string().contains("NaN"));
         assert!(movel(1, &[0.0; 6], 1.0, 0.0).is_err());
         assert!(movej(1, &[0.0; 6], f64::INFINITY, 1.0).is_err());
     }

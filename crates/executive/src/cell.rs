@@ -3,7 +3,7 @@
 
 use garmentflow_behaviors::PortValue;
 use garmentflow_motion::ur::pose_from_ur;
-use garmentflow_motion::{Joints, UrModel};
+use garmentflow_motion::{Joints, Refusal, UrModel};
 use nalgebra::{Isometry3, Translation3};
 
 use crate::config::ExecutiveConfig;
@@ -21,6 +21,39 @@ impl PortValue for Target {
             v.try_into().map_err(|v: Vec<f64>| format!("a pose has 6 numbers, `{text}` has {}", v.len()))?;
         Ok(Target(pose_from_ur(&p)))
     }
+}
+
+/// Why the cell would not queue a command (the leaf that asked fails with it).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CommandRefusal {
+    /// The task has ended: nothing more moves.
+    #[error("the task has ended ({0})")]
+    Ended(String),
+    /// No robot state has arrived yet, so where the arm is is unknown.
+    #[error("no robot state yet")]
+    NoRobotState,
+    /// The arm reports a fault.
+    #[error("robot fault: {0}")]
+    RobotFault(String),
+    /// A motion without waypoints.
+    #[error("empty path")]
+    EmptyPath,
+    /// The path does not start at the arm's joints (radians away).
+    #[error("path starts {0:.3} rad away from the arm's joints")]
+    StartsAway(f64),
+    /// The path leaves the safety envelope.
+    #[error("refused: {0}")]
+    Envelope(Refusal),
+    /// A gripper width or force out of range.
+    #[error("gripper width {width} m / force {force} N outside [0, {open_width}] m")]
+    Gripper {
+        /// The width asked for, metres.
+        width: f64,
+        /// The force asked for, newtons.
+        force: f64,
+        /// The gripper's widest opening, metres.
+        open_width: f64,
+    },
 }
 
 /// The arm as its driver reports it.
@@ -238,26 +271,28 @@ impl Cell {
 
     /// Queues a motion after checking it: it must start at the arm's measured joints and stay
     /// inside the envelope (every waypoint, every segment's speed). Returns its id.
-    pub fn send_motion(&mut self, kind: MoveKind, waypoints: Vec<Joints>, duration: f64) -> Result<u64, String> {
+    pub fn send_motion(
+        &mut self,
+        kind: MoveKind,
+        waypoints: Vec<Joints>,
+        duration: f64,
+    ) -> Result<u64, CommandRefusal> {
         if let Some(reason) = &self.ended {
-            return Err(format!("the task has ended ({reason})"));
+            return Err(CommandRefusal::Ended(reason.clone()));
         }
-        let robot = self.robot.as_ref().ok_or("no robot state yet")?;
+        let robot = self.robot.as_ref().ok_or(CommandRefusal::NoRobotState)?;
         if let Some(fault) = &robot.fault {
-            return Err(format!("robot fault: {fault}"));
+            return Err(CommandRefusal::RobotFault(fault.clone()));
         }
         let (first, last) = match (waypoints.first(), waypoints.last()) {
             (Some(f), Some(l)) => (*f, *l),
-            _ => return Err("empty path".into()),
+            _ => return Err(CommandRefusal::EmptyPath),
         };
         let off = garmentflow_motion::ur::max_step(&first, &robot.joints);
         if off > self.config.joint_tolerance {
-            return Err(format!("path starts {off:.3} rad away from the arm's joints"));
+            return Err(CommandRefusal::StartsAway(off));
         }
-        self.config
-            .envelope
-            .check_path(&self.config.model, &waypoints, duration)
-            .map_err(|r| format!("refused: {r}"))?;
+        self.config.envelope.check_path(&self.config.model, &waypoints, duration).map_err(CommandRefusal::Envelope)?;
         self.sent += 1;
         let flange = self.config.model.forward(&last);
         self.outbox.push(Command::Motion(MotionCommand { id: self.sent, kind, waypoints, duration, flange }));
@@ -265,12 +300,13 @@ impl Cell {
     }
 
     /// Queues a gripper command (width within `[0, open_width]`, force positive).
-    pub fn send_gripper(&mut self, width: f64, force: f64) -> Result<u64, String> {
+    pub fn send_gripper(&mut self, width: f64, force: f64) -> Result<u64, CommandRefusal> {
         if let Some(reason) = &self.ended {
-            return Err(format!("the task has ended ({reason})"));
+            return Err(CommandRefusal::Ended(reason.clone()));
         }
-        if !((0.0..=self.config.open_width).contains(&width) && force.is_finite() && force > 0.0) {
-            return Err(format!("gripper width {width} m / force {force} N outside [0, {}] m", self.config.open_width));
+        let open_width = self.config.open_width;
+        if !((0.0..=open_width).contains(&width) && force.is_finite() && force > 0.0) {
+            return Err(CommandRefusal::Gripper { width, force, open_width });
         }
         self.sent += 1;
         self.outbox.push(Command::Gripper(GripperCommand { id: self.sent, width, force }));

@@ -9,7 +9,8 @@ pub mod executive;
 pub mod leaves;
 
 pub use cell::{
-    Cell, Command, GripperCommand, GripperState, HangState, MotionCommand, MoveKind, Perception, RobotState, Target,
+    Cell, Command, CommandRefusal, GripperCommand, GripperState, HangState, MotionCommand, MoveKind, Perception,
+    RobotState, Target,
 };
 pub use config::ExecutiveConfig;
 pub use executive::{status_line, Executive, ExecutiveStatus, NotNow, Phase};

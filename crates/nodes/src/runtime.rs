@@ -156,8 +156,8 @@ impl ReportWindow {
 pub const END_DRAIN: Duration = Duration::from_millis(300);
 
 /// Carries out an order to switch to the profile at `path` on `stage`, logging what it did as
-/// `node`; the error when the stage cannot use it (it keeps the profile it had).
-pub fn apply_profile(node: &str, stage: &mut dyn Stage, path: &Path) -> Result<(), String> {
+/// `node`; the error when the stage cannot use it (it keeps the profile it had), with its cause.
+pub fn apply_profile(node: &str, stage: &mut dyn Stage, path: &Path) -> eyre::Result<()> {
     let switched = RegionProfile::from_file(path).map_err(eyre::Report::from).and_then(|p| stage.switch_profile(&p));
     match switched {
         Ok(true) => {
@@ -166,8 +166,8 @@ pub fn apply_profile(node: &str, stage: &mut dyn Stage, path: &Path) -> Result<(
         }
         Ok(false) => Ok(()),
         Err(e) => {
-            let e = format!("keeping its region profile, {} cannot be used: {e:#}", path.display());
-            eprintln!("warning: {node}: {e}");
+            let e = e.wrap_err(format!("keeping its region profile, {} cannot be used", path.display()));
+            eprintln!("warning: {node}: {e:#}");
             Err(e)
         }
     }
@@ -590,7 +590,9 @@ pub fn run_stage(
         }
         for order in plane.as_mut().map(|o| o.poll()).unwrap_or_default() {
             match order {
-                CellOrder::SwitchProfile(path) => profile_error = apply_profile(&id, stage.as_mut(), &path).err(),
+                CellOrder::SwitchProfile(path) => {
+                    profile_error = apply_profile(&id, stage.as_mut(), &path).err().map(|e| format!("{e:#}"))
+                }
                 CellOrder::End => {
                     ending.get_or_insert_with(|| std::time::Instant::now() + END_DRAIN);
                 }

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use dora_node_api::{DoraArray, IntoArrow, MetadataParameters, Parameter};
 use garmentflow_drivers::peer::gripper::GripperPeer;
 use garmentflow_drivers::peer::ur::UrPeer;
-use garmentflow_executive::HangState;
+use garmentflow_executive::{ExecutiveConfig, HangState};
 use garmentflow_motion::UrModel;
 use garmentflow_nodes::message::cell::hang_message;
 use garmentflow_nodes::registry;
@@ -87,25 +87,62 @@ fn grasp_message(frame: u64, visible: bool) -> (MetadataParameters, DoraArray) {
     (m, vec![0.5, 0.05, 0.02, 1.0, 0.0, 0.0, 0.0].into_arrow())
 }
 
-#[test]
-fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
-    let config = garmentflow_executive::ExecutiveConfig::from_yaml_file(&repo().join("config/executive.yaml")).unwrap();
-    let ur = UrPeer::start(UrModel::UR5, config.home).unwrap();
-    let gripper = GripperPeer::start(Some(0.003)).unwrap();
-    let (dir, configs) = configs("hang", &ur, &gripper);
+/// A fault put into the peers the first time a leaf of the tree is running.
+struct Fault {
+    /// The leaf (its `name` in the tree).
+    during: &'static str,
+    /// What happens to the cell then.
+    inject: fn(&UrPeer, &GripperPeer),
+}
+
+/// The peers of one run and the configuration the nodes read.
+struct Peers {
+    config: ExecutiveConfig,
+    ur: UrPeer,
+    gripper: GripperPeer,
+}
+
+/// What a run of the three nodes came to.
+#[derive(Default)]
+struct Run {
+    /// The phases the status went through, in order.
+    phases: Vec<String>,
+    /// Every failure the status reported (`Node: reason`), in order, repeats left out.
+    failures: Vec<String>,
+    /// Every robot command the executive sent.
+    commands: Vec<MetadataParameters>,
+    /// When the fault went in, and how many programs the controller had received by then.
+    fault: Option<(Instant, usize)>,
+    /// For each motion sent after the fault: when the robot state the executive last had was
+    /// measured, and the fault that state reported.
+    moves_after_fault: Vec<(Instant, Option<String>)>,
+    /// Stops the executive sent after the fault.
+    stops_after_fault: usize,
+}
+
+/// Runs the executive, robot and gripper nodes on `peers` until the tree ends or `limit`
+/// passes, with the scripted camera and peg check described at the top, and `fault` if any.
+fn run_task(peers: &Peers, tag: &str, limit: Duration, fault: Option<Fault>) -> Run {
+    let (dir, configs) = configs(tag, &peers.ur, &peers.gripper);
     let mut executive = configs.stage("executive");
     let mut robot = configs.stage("robot");
     let mut hand = configs.stage("gripper");
-
+    // The nodes have read their files.
+    let _ = std::fs::remove_dir_all(dir);
     let start = Instant::now();
     let mut frame = 0;
     let mut closed = false;
     // The peg camera's part: once the fingers open again after the grasp, the garment hangs.
     let mut released: Option<Instant> = None;
-    let mut phases = Vec::new();
-    let mut commands = Vec::new();
-    while start.elapsed() < Duration::from_secs(90) {
+    let mut run = Run::default();
+    let mut last_state: Option<(Instant, Option<String>)> = None;
+    while start.elapsed() < limit {
         for (_, m, d) in feed(robot.as_mut(), "tick", tick().0, tick().1) {
+            let fault = match m.get("fault") {
+                Some(Parameter::String(f)) if !f.is_empty() => Some(f.clone()),
+                _ => None,
+            };
+            last_state = Some((Instant::now(), fault));
             feed(executive.as_mut(), "robot_state", m, d);
         }
         for (_, m, d) in feed(hand.as_mut(), "tick", tick().0, tick().1) {
@@ -130,11 +167,17 @@ fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
             let (m, d) = hang_message(&hang, &MetadataParameters::new());
             feed(executive.as_mut(), "hang", m, d.into_arrow());
         }
-        let mut done = None;
+        let mut ended = false;
         for (output, m, d) in feed(executive.as_mut(), "tick", tick().0, tick().1) {
             match output.as_str() {
                 "robot_command" => {
-                    commands.push(m.clone());
+                    let stop = m.get("kind") == Some(&Parameter::String("stop".into()));
+                    if run.fault.is_some() && stop {
+                        run.stops_after_fault += 1;
+                    } else if run.fault.is_some() {
+                        run.moves_after_fault.push(last_state.clone().expect("a state before any motion"));
+                    }
+                    run.commands.push(m.clone());
                     feed(robot.as_mut(), "command", m, d);
                 }
                 "gripper_command" => {
@@ -142,38 +185,144 @@ fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
                 }
                 "status" => {
                     let Some(Parameter::String(phase)) = m.get("phase") else { panic!("status without phase") };
-                    if phases.last() != Some(phase) {
-                        phases.push(phase.clone());
+                    if run.phases.last() != Some(phase) {
+                        run.phases.push(phase.clone());
                     }
-                    if phase == "succeeded" || phase == "failed" {
-                        done = Some((phase.clone(), m.get("last_failure").cloned()));
+                    if let (Some(Parameter::String(node)), Some(Parameter::String(reason))) =
+                        (m.get("failed_node"), m.get("last_failure"))
+                    {
+                        let failure = format!("{node}: {reason}");
+                        if !reason.is_empty() && run.failures.last() != Some(&failure) {
+                            run.failures.push(failure);
+                        }
                     }
+                    let active = match m.get("active") {
+                        Some(Parameter::ListString(active)) => active.clone(),
+                        _ => Vec::new(),
+                    };
+                    if let Some(f) =
+                        fault.as_ref().filter(|f| run.fault.is_none() && active.iter().any(|a| a == f.during))
+                    {
+                        // Every command sent so far has reached the controller as a program
+                        // (they travel on their own connection), so those after are the fault's.
+                        let sent = Instant::now();
+                        while peers.ur.programs().len() < run.commands.len() && sent.elapsed() < Duration::from_secs(1)
+                        {
+                            thread::sleep(Duration::from_millis(2));
+                        }
+                        (f.inject)(&peers.ur, &peers.gripper);
+                        run.fault = Some((Instant::now(), peers.ur.programs().len()));
+                    }
+                    ended |= phase == "succeeded" || phase == "failed";
                 }
                 other => panic!("unexpected output {other}"),
             }
         }
-        if let Some((phase, failure)) = done {
-            assert_eq!(phase, "succeeded", "last failure: {failure:?}");
+        if ended {
             break;
         }
         thread::sleep(Duration::from_millis(20));
     }
-    assert_eq!(phases.last().map(String::as_str), Some("succeeded"), "phases {phases:?}");
-    // The arm ended at home and the fingers open: the garment was released on the hook.
-    let home_error = ur.joints().iter().zip(&config.home).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-    assert!(home_error < 0.02, "the arm ends at home ({home_error} rad off)");
-    assert!((gripper.width() - config.open_width).abs() < 1e-3, "released");
-    // URScript programs carried the commands: joint moves and straight lines.
-    let programs = ur.programs();
-    assert!(programs.iter().any(|p| p.contains("movel(p[")) && programs.iter().any(|p| p.contains("movej([")));
-    assert_eq!(programs.len(), commands.len(), "every command became one program");
-
     // Stopping the dataflow stops the arm.
-    let mut out = Outbox::default();
-    robot.on_stop(&mut out);
+    robot.on_stop(&mut Outbox::default());
+    run
+}
+
+fn peers(gripper_object: Option<f64>) -> Peers {
+    let config = ExecutiveConfig::from_yaml_file(&repo().join("config/executive.yaml")).unwrap();
+    let ur = UrPeer::start(UrModel::UR5, config.home).unwrap();
+    let gripper = GripperPeer::start(gripper_object).unwrap();
+    Peers { config, ur, gripper }
+}
+
+#[test]
+fn the_nodes_grasp_lift_and_hang_against_the_protocol_peers() {
+    let peers = peers(Some(0.003));
+    let run = run_task(&peers, "hang", Duration::from_secs(90), None);
+    assert_eq!(run.phases.last().map(String::as_str), Some("succeeded"), "{:?}: {:?}", run.phases, run.failures);
+    // The arm ended at home and the fingers open: the garment was released on the hook.
+    let home_error = peers.ur.joints().iter().zip(&peers.config.home).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(home_error < 0.02, "the arm ends at home ({home_error} rad off)");
+    assert!((peers.gripper.width() - peers.config.open_width).abs() < 1e-3, "released");
+    // URScript programs carried the commands (joint moves and straight lines), and stopping the
+    // dataflow stopped the arm.
     thread::sleep(Duration::from_millis(100));
-    assert!(ur.programs().last().unwrap().contains("stopj("));
-    std::fs::remove_dir_all(dir).unwrap();
+    let programs = peers.ur.programs();
+    assert!(programs.iter().any(|p| p.contains("movel(p[")) && programs.iter().any(|p| p.contains("movej([")));
+    assert_eq!(programs.len(), run.commands.len() + 1, "every command became one program, and the stop");
+    assert!(programs.last().unwrap().contains("stopj("));
+}
+
+/// What every fault must come to: the tree reports it by name (`leaf: …says…`); every motion
+/// after it was planned from a state measured after it with no fault in it; the arm ends still,
+/// inside the envelope. Returns the programs the controller received after the fault.
+fn assert_handled(peers: &Peers, run: &Run, leaf: &str, says: &str) -> Vec<String> {
+    let Some((at, programs_before)) = run.fault else { panic!("`{leaf}` never ran: {:?}", run.phases) };
+    assert!(
+        run.failures.iter().any(|f| f.starts_with(&format!("{leaf}: ")) && f.contains(says)),
+        "no failure of {leaf} saying `{says}`: {:?}",
+        run.failures
+    );
+    for (measured, fault) in &run.moves_after_fault {
+        assert!(*measured > at && fault.is_none(), "a motion planned from a state of {measured:?} ({fault:?})");
+    }
+    let q = peers.ur.joints();
+    thread::sleep(Duration::from_millis(300));
+    assert_eq!(peers.ur.joints(), q, "the arm still moves");
+    peers.config.envelope.check_joints(&peers.config.model, &q).expect("the arm ends inside the envelope");
+    peers.ur.programs()[programs_before..].to_vec()
+}
+
+/// A fault that ends the task: it never succeeded, and ended `failed`.
+fn assert_failed(run: &Run) {
+    assert!(!run.phases.iter().any(|p| p == "succeeded"), "{:?}", run.phases);
+    assert_eq!(run.phases.last().map(String::as_str), Some("failed"), "{:?}", run.phases);
+}
+
+#[test]
+fn a_protective_stop_during_the_insertion_fails_the_task_and_moves_nothing_more() {
+    let peers = peers(Some(0.003));
+    let fault = Fault { during: "Insert", inject: |ur, _| ur.protective_stop() };
+    let run = run_task(&peers, "protective", Duration::from_secs(30), Some(fault));
+    let after = assert_handled(&peers, &run, "Insert", "protective stop");
+    assert!(run.stops_after_fault > 0 && after[0].contains("stopj("), "the arm was not stopped: {after:?}");
+    assert_failed(&run);
+}
+
+#[test]
+fn an_rtde_stream_freezing_during_the_lift_stops_the_arm_and_fails_the_task() {
+    let peers = peers(Some(0.003));
+    let fault = Fault { during: "Lift", inject: |ur, _| ur.freeze(true) };
+    let run = run_task(&peers, "freeze", Duration::from_secs(30), Some(fault));
+    // The stop goes out on the script connection, which the frozen stream does not hold up.
+    let after = assert_handled(&peers, &run, "Lift", "robot fault");
+    assert!(run.stops_after_fault > 0 && after[0].contains("stopj("), "the arm was not stopped: {after:?}");
+    assert_failed(&run);
+}
+
+#[test]
+fn the_controller_connection_dropping_during_the_carry_stops_the_arm_when_it_is_back() {
+    let peers = peers(Some(0.003));
+    let fault = Fault { during: "ToWaypoint", inject: |ur, _| ur.drop_rtde_connections() };
+    let run = run_task(&peers, "drop", Duration::from_secs(45), Some(fault));
+    // The link comes back by itself; its first program is the stop the lost link owed the arm,
+    // before the tree moves it again from fresh states (the last is the dataflow's own stop).
+    let after = assert_handled(&peers, &run, "ToWaypoint", "robot fault");
+    assert!(after.len() >= 2 && after[0].contains("stopj("), "after the drop: {after:?}");
+}
+
+#[test]
+fn the_gripper_hanging_up_or_falling_silent_while_closing_fails_the_task_by_name() {
+    let faults: [(&str, Fault); 2] = [
+        ("hangup", Fault { during: "Grasp", inject: |_, g| g.hang_up() }),
+        ("mute", Fault { during: "Grasp", inject: |_, g| g.mute(true) }),
+    ];
+    for (tag, fault) in faults {
+        let peers = peers(Some(0.003));
+        let run = run_task(&peers, tag, Duration::from_secs(60), Some(fault));
+        assert_handled(&peers, &run, "Grasp", "gripper fault");
+        assert_failed(&run);
+    }
 }
 
 #[test]

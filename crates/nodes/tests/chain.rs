@@ -107,3 +107,43 @@ fn a_region_the_profile_does_not_see_is_reported_as_no_grasp() {
         assert_eq!(data.len(), 0);
     }
 }
+
+#[test]
+fn a_corrupted_or_wrong_size_frame_is_refused_by_name_and_the_next_good_one_is_used() {
+    // What a camera that garbles frames sends: the recorded frames cut short, stretched, or
+    // claiming another size. Each is an error naming the problem (the runtime logs it and goes
+    // on) with nothing sent on, so no stage downstream works on half a frame; the next whole
+    // frame is segmented as usual.
+    let rec = repo().join("tests/recordings/scenes");
+    let (camera, frames) = (path_arg(&rec.join("camera.yaml")), path_arg(&rec));
+    let profile = path_arg(&repo().join("config/regions/collar.yaml"));
+    let mut camera = registry::stage("camera", &["--frames", &frames, "--camera", &camera]).unwrap();
+    let mut segmenter = registry::stage("segmenter", &["--profile", &profile]).unwrap();
+    let mut clusterer = registry::stage("clusterer", &["--profile", &profile]).unwrap();
+    let sent = feed(camera.as_mut(), vec![("tick", MetadataParameters::new(), Vec::<u8>::new().into_arrow())]);
+    let (_, meta, image) = take(&sent, "image")[0].clone();
+    let bytes: &[u8] = (&image).try_into().unwrap();
+    let mut wrong_size = meta.clone();
+    wrong_size.insert("width".into(), Parameter::Integer(320));
+    let corrupted = [
+        ("cut short", meta.clone(), bytes[..bytes.len() / 2].to_vec().into_arrow(), "not 3 × 640 × 480"),
+        ("stretched", meta.clone(), [bytes, &bytes[..3 * 640]].concat().into_arrow(), "not 3 × 640 × 480"),
+        ("another size", wrong_size, image.clone(), "not 3 × 320 × 480"),
+        ("not bytes", meta.clone(), vec![0.5f64; 10].into_arrow(), "UInt8"),
+    ];
+    for (what, m, data, says) in corrupted {
+        let mut out = Outbox::default();
+        let e = segmenter.on_input("image", &m, &data, &mut out).expect_err(what);
+        assert!(format!("{e:#}").contains(says), "{what}: {e:#}");
+        assert_eq!(out.drain().count(), 0, "{what}: something was sent on");
+    }
+    // A mask of the wrong size is refused by the clusterer the same way.
+    let mut out = Outbox::default();
+    let mut mask_meta = meta.clone();
+    mask_meta.insert("encoding".into(), Parameter::String("mono8".into()));
+    let e = clusterer.on_input("mask", &mask_meta, &vec![1u8; 100].into_arrow(), &mut out).expect_err("short mask");
+    assert!(format!("{e:#}").contains("100"), "{e:#}");
+    assert_eq!(out.drain().count(), 0);
+    let masks = feed(segmenter.as_mut(), vec![("image", meta, image)]);
+    assert_eq!(take(&masks, "mask").len(), 1, "the next whole frame is segmented");
+}

@@ -14,7 +14,7 @@ use garmentflow_motion::ur::{max_step, pose_to_ur};
 use garmentflow_motion::Joints;
 
 use crate::args::RobotArg;
-use crate::arm::{Arm, ArmGate};
+use crate::arm::{Arm, ArmError, ArmGate};
 use crate::link::{Link, RECONNECT};
 use crate::message::cell::{read_robot_command, robot_state_message};
 use crate::runtime::{BuildContext, Launch, Node, Outbox, Port, Stage};
@@ -61,6 +61,9 @@ pub struct RobotStage {
     last_good: Instant,
     joints: Joints,
     gate: ArmGate,
+    /// The link was lost, perhaps with a program running and no one watching it: the arm is
+    /// stopped first thing when the link is back.
+    stop_owed: bool,
 }
 
 /// The connected arm, as the command path sees it.
@@ -70,17 +73,17 @@ struct UrArm<'a> {
 }
 
 impl Arm for UrArm<'_> {
-    fn reading(&mut self) -> Result<(Joints, Option<String>), String> {
-        let state = self.driver.as_ref().ok_or("not connected")?.state().map_err(|e| e.to_string())?;
+    fn reading(&mut self) -> Result<(Joints, Option<String>), ArmError> {
+        let state = self.driver.as_ref().ok_or(ArmError::NotConnected)?.state()?;
         Ok((state.joints, state.fault()))
     }
 
-    fn execute(&mut self, m: &MotionCommand) -> Result<(), String> {
+    fn execute(&mut self, m: &MotionCommand) -> Result<(), ArmError> {
         let s = self.settings;
-        let id = u32::try_from(m.id).map_err(|_| "command id beyond u32")?;
+        let id = u32::try_from(m.id).map_err(|_| ArmError::IdOutOfRange(m.id))?;
         let (first, last) = (m.waypoints[0], *m.waypoints.last().unwrap_or(&m.waypoints[0]));
         let seconds = m.duration.max(1e-3);
-        let driver = self.driver.as_mut().ok_or("not connected")?;
+        let driver = self.driver.as_mut().ok_or(ArmError::NotConnected)?;
         match m.kind {
             MoveKind::Joint => {
                 let v = max_step(&first, &last) / seconds;
@@ -92,20 +95,26 @@ impl Arm for UrArm<'_> {
                 driver.move_linear(id, &pose_to_ur(&m.flange), s.linear_acceleration, v.max(1e-4))
             }
         }
-        .map_err(|e| e.to_string())
+        .map_err(ArmError::from)
     }
 
-    fn stop(&mut self) -> Result<(), String> {
-        let driver = self.driver.as_mut().ok_or("not connected")?;
-        driver.stop(self.settings.stop_deceleration).map_err(|e| e.to_string())
+    fn stop(&mut self) -> Result<(), ArmError> {
+        let driver = self.driver.as_mut().ok_or(ArmError::NotConnected)?;
+        Ok(driver.stop(self.settings.stop_deceleration)?)
     }
 }
 
 impl RobotStage {
     /// Connects to the arm `settings` name (a failed connection is retried on ticks).
     pub fn open(settings: RobotSettings) -> Self {
-        let mut node =
-            Self { settings, link: Link::down(), last_good: Instant::now(), joints: [0.0; 6], gate: ArmGate::default() };
+        let mut node = Self {
+            settings,
+            link: Link::down(),
+            last_good: Instant::now(),
+            joints: [0.0; 6],
+            gate: ArmGate::default(),
+            stop_owed: false,
+        };
         node.connect();
         node
     }
@@ -114,6 +123,12 @@ impl RobotStage {
         let config = &self.settings.driver;
         if self.link.ensure(|| UrDriver::connect(config)) {
             self.last_good = Instant::now();
+            if std::mem::take(&mut self.stop_owed) {
+                let stopped = self.link.device.as_mut().map(|d| d.stop(self.settings.stop_deceleration));
+                if let Some(Err(e)) = stopped {
+                    eprintln!("warning: robot: stopping the arm after the link came back: {e}");
+                }
+            }
         }
     }
 }
@@ -143,6 +158,7 @@ impl Stage for RobotStage {
                         let lost = matches!(e, DriverError::Disconnected(_) | DriverError::Protocol(_));
                         if lost || self.last_good.elapsed() > RECONNECT {
                             self.link.lose(&e);
+                            self.stop_owed = true;
                         }
                         (false, self.gate.accepted, Some(e.to_string()))
                     }

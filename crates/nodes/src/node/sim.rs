@@ -28,7 +28,7 @@ use garmentflow_sim::world::DepthNoise;
 use garmentflow_sim::{CellLayout, SimCell};
 use garmentflow_types::CameraModel;
 
-use crate::arm::{Arm, ArmGate};
+use crate::arm::{Arm, ArmError, ArmGate};
 use crate::message::cell::{
     garment_message, gripper_state_message, outcome_message, read_gripper_command, read_robot_command, robot_state_message, GarmentMessage, Outcome,
 };
@@ -195,19 +195,19 @@ struct SimArm<'a> {
 }
 
 impl Arm for SimArm<'_> {
-    fn reading(&mut self) -> Result<(Joints, Option<String>), String> {
+    fn reading(&mut self) -> Result<(Joints, Option<String>), ArmError> {
         Ok((self.cell.joints(), None))
     }
 
-    fn execute(&mut self, m: &MotionCommand) -> Result<(), String> {
-        self.cell.command_arm(m.id, &m.waypoints, m.duration).map_err(|e| e.to_string())?;
+    fn execute(&mut self, m: &MotionCommand) -> Result<(), ArmError> {
+        self.cell.command_arm(m.id, &m.waypoints, m.duration)?;
         if self.trace {
             eprintln!("sim trace: {}", describe_motion(m));
         }
         Ok(())
     }
 
-    fn stop(&mut self) -> Result<(), String> {
+    fn stop(&mut self) -> Result<(), ArmError> {
         self.cell.stop_arm();
         Ok(())
     }
