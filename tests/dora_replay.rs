@@ -245,11 +245,8 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
         .unwrap()
         .replace(&collar.display().to_string(), &dir.join("changed.yaml").display().to_string());
     std::fs::write(dir.join("changed.yml"), changed).unwrap();
-    // The first check's recording is kept: a second check is refused until told to replace it.
+    // (the check's own recording, out/run.replay.mcap, is replaced by the next check)
     let (code, text) = check(&["--dataflow", "changed.yml"]);
-    assert_eq!(code, Some(2), "{text}");
-    assert!(text.contains("out/run.replay.mcap: already exists: pass --force"), "{text}");
-    let (code, text) = check(&["--dataflow", "changed.yml", "--force"]);
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("pose/grasp_pose: 3 of 3 frames differ") && text.contains("first at frame 0"), "{text}");
     assert!(
@@ -257,7 +254,7 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
         "the stages before the pose agree: {text}"
     );
     // A mistyped topic compares nothing: the check cannot run (2), it does not pass.
-    let (code, text) = check(&["--topic", "pose/grasp_poses", "--force"]);
+    let (code, text) = check(&["--topic", "pose/grasp_poses"]);
     assert_eq!(code, Some(2), "{text}");
     assert!(text.contains("pose/grasp_poses"), "{text}");
     // `record --loop` plays the 3-frame folder round and round: more poses than frames.
@@ -288,6 +285,14 @@ fn record_and_replay_commands_round_trip_a_dataflow() {
     assert_eq!(code, Some(1), "{text}");
     assert!(text.contains("run.mcap: already exists: pass --force to replace"), "{text}");
     assert_eq!(std::fs::read(dir.join("run.mcap")).unwrap(), before, "the first recording was touched");
+    // So is a replay's named recording, and a replay onto the recording it plays even with --force.
+    let (code, text) = refused(&["replay", "run.mcap", "--replace", "camera", "-o", "replayed.mcap"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("replayed.mcap: already exists: pass --force"), "{text}");
+    let (code, text) = refused(&["replay", "run.mcap", "--replace", "camera", "-o", "run.mcap", "--force"]);
+    assert_eq!(code, Some(1), "{text}");
+    assert!(text.contains("would record over the recording it plays"), "{text}");
+    assert_eq!(std::fs::read(dir.join("run.mcap")).unwrap(), before);
     // So does a check that could only be refused after the run (a tolerance for a topic the
     // recording holds but a replay of the camera does not compare: the camera's own output):
     // refused before dora starts, so nothing is recorded.

@@ -210,6 +210,6 @@ fn bad_recordings_name_the_file_and_the_problem() {
     write_gray16(&rec.join("S1/depth/0001.png"), W, H, &depth(1)).unwrap();
     assert!(label(&[rec.to_str().unwrap(), "-o", ok.to_str().unwrap()]).status.success());
     let e = err(&[rec.to_str().unwrap(), "-o", ok.to_str().unwrap()]);
-    assert!(e.contains("manifest.json: a dataset is already there"), "{e}");
+    assert!(e.contains("o5: already holds files: pass --force"), "{e}");
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -37,7 +37,7 @@ fn recorded_garments_become_a_labelled_dataset() {
     let out = garmentflow(&["sim", "record", "-o", rec.to_str().unwrap(), "--garments", "TS", "--frames", "3"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(
-        stderr(&out).contains("TS/rgb/000000.png: already exists (as do 5 more of the outputs)"),
+        stderr(&out).contains("TS/rgb/000000.png: already exists (as do 8 more of the outputs)"),
         "{}",
         stderr(&out)
     );
@@ -54,7 +54,7 @@ fn recorded_garments_become_a_labelled_dataset() {
     // One dataset per folder: labelling into it again needs --force.
     let again = garmentflow(&["label", rec.to_str().unwrap(), "-o", ds.to_str().unwrap(), "--unseen", "C1"]);
     assert_eq!(again.status.code(), Some(1));
-    assert!(stderr(&again).contains("manifest.json: a dataset is already there: pass --force"), "{}", stderr(&again));
+    assert!(stderr(&again).contains("already holds files: pass --force"), "{}", stderr(&again));
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(ds.join("manifest.json")).unwrap()).unwrap();
     // Every frame shows the blue collar: none is left out for lack of a region.

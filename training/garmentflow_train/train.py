@@ -107,9 +107,13 @@ def main(argv=None):
         args.epochs, args.batch, args.max_steps = 2, 2, 4
     if args.data is None:
         raise SystemExit("error: --data is required (or --smoke)")
-    if not (args.resume or args.force) and args.out.is_dir() and any(args.out.iterdir()):
+    if not (args.resume or args.force) and args.out.exists() and (not args.out.is_dir() or any(args.out.iterdir())):
         raise SystemExit(f"error: {args.out}: already holds a run: pass --resume to carry it on, "
                          "--force to replace it, or choose another folder")
+    if args.force and not args.resume:
+        # Starting over: nothing of the old run may pass for this one's (its best.pt exported).
+        for name in ("best.pt", "last.pt", "history.json"):
+            (args.out / name).unlink(missing_ok=True)
     try:
         h, w = (int(v) for v in args.size.lower().split("x"))
     except ValueError:

@@ -176,7 +176,7 @@ fn shuffle<T>(items: &mut [T], seed: u64) {
 }
 
 /// Labels `frames` into `out` (`depth/`, `mask/`, `manifest.json`). `out` must not hold a
-/// dataset already.
+/// dataset already, unless `options.replace`.
 pub fn label(
     frames: impl IntoIterator<Item = Result<Frame, InputError>>,
     out: &Path,

@@ -442,9 +442,9 @@ impl Leaf<Cell> for Motion {
             self.deadline = ctx.now + Duration::from_millis(timeout);
             return Status::Running;
         }
-        // A motion under way when the arm's state is lost or faulted is stopped as well: a
-        // protective stop has halted it already, but a frozen or dropped stream leaves an arm
-        // that may still move with no one watching it (a stop is always safe).
+        // A motion under way whose arm reports a fault is stopped as well: a protective stop has
+        // halted it already, but a frozen or dropped stream (reported as a fault by the robot
+        // node) leaves an arm that may still move with no one watching it; a stop is always safe.
         let Some(robot) = ctx.world.robot().cloned() else {
             ctx.world.stop_arm();
             return ctx.fail("robot state lost");

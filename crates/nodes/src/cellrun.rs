@@ -47,8 +47,9 @@ pub struct CellPlan {
     /// Write the tree's transitions to this BT.CPP SQLite log (and its `.btlog`); without it the
     /// run writes none, whatever the dataflow's executive sets (runs side by side would share it).
     pub tree_log: Option<PathBuf>,
-    /// Replace a transcript or last frames already there (refused otherwise, before the run).
-    /// The tree log is never replaced: each run appends a session to it.
+    /// Replace a transcript, last frames or a visual log already there (refused otherwise,
+    /// before the run; the viz node's own `GARMENTFLOW_VIZ_FORCE` is set for it). The tree log
+    /// is never replaced: each run appends a session to it.
     pub force: bool,
 }
 
@@ -200,10 +201,6 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
     if plan.without.contains(&sim.id) {
         eyre::bail!("{file}: `{}` is the simulated cell; it cannot be left out", sim.id);
     }
-    let depth_outputs = sim.outputs.iter().filter(|o| o.ends_with("depth"));
-    let frame_files =
-        plan.last_frames.iter().flat_map(|dir| depth_outputs.clone().map(move |o| dir.join(format!("{o}.png"))));
-    garmentflow_types::refuse_existing(plan.transcript.iter().cloned().chain(frame_files), plan.force)?;
     let overrides = [
         ("GARMENTFLOW_SCENARIO", plan.scenario.clone()),
         ("GARMENTFLOW_SEED", plan.seed.map(|s| s.to_string())),
@@ -214,6 +211,16 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
             override_env(sim, key, v, &file)?;
         }
     }
+    if plan.force {
+        for viz in flow.nodes.iter_mut().filter(|n| n.node_name() == Some("viz")) {
+            override_env(viz, "GARMENTFLOW_VIZ_FORCE", "true".into(), &file)?;
+        }
+    }
+    let sim = flow.nodes.iter().find(|n| n.node_name() == Some("sim")).expect("found above");
+    let depth_outputs = sim.outputs.iter().filter(|o| o.ends_with("depth"));
+    let frame_files =
+        plan.last_frames.iter().flat_map(|dir| depth_outputs.clone().map(move |o| dir.join(format!("{o}.png"))));
+    garmentflow_types::refuse_existing(plan.transcript.iter().cloned().chain(frame_files), plan.force)?;
     if let Some(profile) = &plan.profile {
         override_profile(&mut flow, profile, &file)?;
     }

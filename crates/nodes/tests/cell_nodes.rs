@@ -113,11 +113,26 @@ struct Run {
     commands: Vec<MetadataParameters>,
     /// When the fault went in, and how many programs the controller had received by then.
     fault: Option<(Instant, usize)>,
-    /// For each motion sent after the fault: when the robot state the executive last had was
-    /// measured, and the fault that state reported.
+    /// For each motion sent after the fault: when the robot node published the robot state the
+    /// executive last had (a stale stream is published with its fault), and that fault.
     moves_after_fault: Vec<(Instant, Option<String>)>,
     /// Stops the executive sent after the fault.
     stops_after_fault: usize,
+    /// The programs the controller received before the dataflow's own stop at the end.
+    programs: Vec<String>,
+}
+
+/// Waits until every command sent has reached the controller as a program (they travel on their
+/// own connection); the programs then.
+fn programs_after(ur: &UrPeer, commands: usize) -> Vec<String> {
+    let start = Instant::now();
+    loop {
+        let programs = ur.programs();
+        if programs.len() >= commands || start.elapsed() > Duration::from_secs(2) {
+            return programs;
+        }
+        thread::sleep(Duration::from_millis(2));
+    }
 }
 
 /// Runs the executive, robot and gripper nodes on `peers` until the tree ends or `limit`
@@ -203,15 +218,11 @@ fn run_task(peers: &Peers, tag: &str, limit: Duration, fault: Option<Fault>) -> 
                     if let Some(f) =
                         fault.as_ref().filter(|f| run.fault.is_none() && active.iter().any(|a| a == f.during))
                     {
-                        // Every command sent so far has reached the controller as a program
-                        // (they travel on their own connection), so those after are the fault's.
-                        let sent = Instant::now();
-                        while peers.ur.programs().len() < run.commands.len() && sent.elapsed() < Duration::from_secs(1)
-                        {
-                            thread::sleep(Duration::from_millis(2));
-                        }
+                        // The programs after this point are the fault's.
+                        let before = programs_after(&peers.ur, run.commands.len()).len();
+                        assert_eq!(before, run.commands.len(), "a command never reached the controller");
                         (f.inject)(&peers.ur, &peers.gripper);
-                        run.fault = Some((Instant::now(), peers.ur.programs().len()));
+                        run.fault = Some((Instant::now(), before));
                     }
                     ended |= phase == "succeeded" || phase == "failed";
                 }
@@ -223,7 +234,8 @@ fn run_task(peers: &Peers, tag: &str, limit: Duration, fault: Option<Fault>) -> 
         }
         thread::sleep(Duration::from_millis(20));
     }
-    // Stopping the dataflow stops the arm.
+    // Stopping the dataflow stops the arm (the test of a whole run checks that stop).
+    run.programs = programs_after(&peers.ur, run.commands.len());
     robot.on_stop(&mut Outbox::default());
     run
 }
@@ -270,7 +282,7 @@ fn assert_handled(peers: &Peers, run: &Run, leaf: &str, says: &str) -> Vec<Strin
     thread::sleep(Duration::from_millis(300));
     assert_eq!(peers.ur.joints(), q, "the arm still moves");
     peers.config.envelope.check_joints(&peers.config.model, &q).expect("the arm ends inside the envelope");
-    peers.ur.programs()[programs_before..].to_vec()
+    run.programs[programs_before..].to_vec()
 }
 
 /// A fault that ends the task: it never succeeded, and ended `failed`.
@@ -306,9 +318,10 @@ fn the_controller_connection_dropping_during_the_carry_stops_the_arm_when_it_is_
     let fault = Fault { during: "ToWaypoint", inject: |ur, _| ur.drop_rtde_connections() };
     let run = run_task(&peers, "drop", Duration::from_secs(45), Some(fault));
     // The link comes back by itself; its first program is the stop the lost link owed the arm,
-    // before the tree moves it again from fresh states (the last is the dataflow's own stop).
+    // and only then does the tree move it again, from fresh states.
     let after = assert_handled(&peers, &run, "ToWaypoint", "robot fault");
-    assert!(after.len() >= 2 && after[0].contains("stopj("), "after the drop: {after:?}");
+    assert!(after.first().is_some_and(|p| p.contains("stopj(")), "after the drop: {after:?}");
+    assert!(after[1..].iter().any(|p| p.contains("movel(") || p.contains("movej(")), "no recovery: {after:?}");
 }
 
 #[test]

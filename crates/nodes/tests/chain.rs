@@ -147,3 +147,33 @@ fn a_corrupted_or_wrong_size_frame_is_refused_by_name_and_the_next_good_one_is_u
     let masks = feed(segmenter.as_mut(), vec![("image", meta, image)]);
     assert_eq!(take(&masks, "mask").len(), 1, "the next whole frame is segmented");
 }
+
+#[test]
+fn the_visual_log_and_a_recording_are_not_written_over_unless_the_node_is_told_to() {
+    let dir = std::env::temp_dir().join(format!("gf-chain-force-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (log, recording) = (dir.join("cell.rrd"), dir.join("run.mcap"));
+    std::fs::write(&log, b"an earlier run's log").unwrap();
+    std::fs::write(&recording, b"an earlier run's recording").unwrap();
+    let camera = path_arg(&repo().join("config/camera.yaml"));
+    let robot = path_arg(&repo().join("config/robot.yaml"));
+    let (log_arg, recording_arg) = (path_arg(&log), path_arg(&recording));
+    let viz = |extra: &[&str]| {
+        let args = [&["--viz", &log_arg, "--camera", &camera, "--robot", &robot][..], extra].concat();
+        registry::stage("viz", &args).map(|_| ())
+    };
+    let e = viz(&[]).expect_err("an existing log");
+    assert!(format!("{e:#}").contains("cell.rrd: already exists: set GARMENTFLOW_VIZ_FORCE"), "{e:#}");
+    assert!(viz(&["--viz-force=false"]).is_err());
+    assert_eq!(std::fs::read(&log).unwrap(), b"an earlier run's log");
+    viz(&["--viz-force"]).expect("told to replace it");
+    let record = |extra: &[&str]| {
+        let args = [&["--output", &recording_arg][..], extra].concat();
+        registry::stage("record", &args).map(|_| ())
+    };
+    let e = record(&[]).expect_err("an existing recording");
+    assert!(format!("{e:#}").contains("run.mcap: already exists: pass --force"), "{e:#}");
+    assert_eq!(std::fs::read(&recording).unwrap(), b"an earlier run's recording");
+    record(&["--force"]).expect("told to replace it");
+    std::fs::remove_dir_all(dir).ok();
+}

@@ -75,12 +75,17 @@ pub struct CellLog {
     arm_axes: bool,
 }
 
+/// Whether a log target is a viewer to stream to (`rerun+http(s)://…`) rather than a file.
+pub fn streams_to_viewer(target: &str) -> bool {
+    target.starts_with("rerun+http://") || target.starts_with("rerun+https://")
+}
+
 impl CellLog {
     /// Opens the log at `target`: a URL (`rerun+http://127.0.0.1:9876/proxy`) streams to a viewer,
     /// anything else is an `.rrd` file to write (its folder is created).
     pub fn open(target: &str) -> Result<Self, VizError> {
         let builder = RecordingStreamBuilder::new(APP_ID);
-        let rec = if target.starts_with("rerun+http://") || target.starts_with("rerun+https://") {
+        let rec = if streams_to_viewer(target) {
             builder.connect_grpc_opts(target.to_string()).map_err(|e| err(&format!("connecting to {target}"), e))?
         } else {
             let path = Path::new(target);

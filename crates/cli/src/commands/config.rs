@@ -58,9 +58,16 @@ pub fn run(args: &ConfigArgs) -> ExitCode {
     match &args.action {
         ConfigAction::Check { dataflows } => check(dataflows),
         ConfigAction::Deploy { dataflow, machines, others, working_dirs, output, force } => {
-            let written = garmentflow_types::refuse_existing(output, *force)
-                .map_err(eyre::Report::from)
-                .and_then(|()| write_deployed(dataflow, machines, others, working_dirs, output.as_deref()));
+            let onto_source = output
+                .as_ref()
+                .is_some_and(|o| matches!((o.canonicalize(), dataflow.canonicalize()), (Ok(a), Ok(b)) if a == b));
+            let written = if onto_source {
+                Err(eyre::eyre!("{}: the split would replace the file it is split from", dataflow.display()))
+            } else {
+                garmentflow_types::refuse_existing(output, *force)
+                    .map_err(eyre::Report::from)
+                    .and_then(|()| write_deployed(dataflow, machines, others, working_dirs, output.as_deref()))
+            };
             match written {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {

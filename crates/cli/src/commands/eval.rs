@@ -311,13 +311,13 @@ fn report_files(
     garmentflow_types::refuse_existing(page.iter().copied().map(Path::to_path_buf).chain(chart_files), force)?;
     let tables = report::markdown(&records);
     print!("{tables}");
+    // Every input is read before the first output is written.
+    let earlier = earlier.iter().map(|f| Ok((f.clone(), read_records(f)?))).collect::<Result<Vec<_>, BenchError>>()?;
     let written = match charts {
         Some(dir) => report::charts(&records, dir)?,
         None => Vec::new(),
     };
     if let Some(page) = page {
-        let earlier =
-            earlier.iter().map(|f| Ok((f.clone(), read_records(f)?))).collect::<Result<Vec<_>, BenchError>>()?;
         let text = report::page(&records, files, &earlier, &written, page);
         garmentflow_types::write_atomic(page, text.as_bytes()).map_err(|e| BenchError::Results {
             path: page.to_path_buf(),

@@ -73,7 +73,7 @@ pub struct GraspArgs {
     #[arg(long, value_name = "OUT.png")]
     overlay: Option<PathBuf>,
     /// Replace an --overlay file that already exists (refused otherwise, before any work).
-    #[arg(long)]
+    #[arg(long, requires = "overlay")]
     force: bool,
 }
 

@@ -21,11 +21,12 @@ pub struct LabelArgs {
     /// recording with `camera/image` and `camera/depth` (the garment is the file's stem).
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
-    /// The dataset folder to write (`depth/`, `mask/`, `manifest.json`): one dataset per folder.
+    /// The dataset folder to write (`depth/`, `mask/`, `manifest.json`): new or empty, one
+    /// dataset per folder.
     #[arg(short, long)]
     output: PathBuf,
-    /// Replace the dataset already in the folder (its manifest; files the new one does not
-    /// list stay but are not part of the dataset).
+    /// Write into a folder that already holds files (a dataset there is replaced; files the new
+    /// manifest does not list stay but are not part of the dataset).
     #[arg(long)]
     force: bool,
     /// Region profile whose `tag_colour` is the painted region's HSV range.
@@ -94,6 +95,9 @@ fn mcap_frames(path: &Path) -> Result<Vec<Frame>, InputError> {
 }
 
 fn run_inner(args: &LabelArgs) -> Result<(), InputError> {
+    // Before any recording is read: a folder with files in it (a dataset, or the frames of a run
+    // that failed half way) is not written into unless asked.
+    garmentflow_types::refuse_existing([&args.output], args.force)?;
     let profile = RegionProfile::from_file(&args.profile)?;
     let mut frames: Vec<Box<dyn FnOnce() -> Result<Frame, InputError>>> = Vec::new();
     for input in &args.inputs {

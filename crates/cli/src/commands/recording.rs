@@ -52,8 +52,9 @@ pub struct ReplayArgs {
     /// Record the replayed run's outputs to this MCAP file (compare it with the recording).
     #[arg(short, long)]
     output: Option<PathBuf>,
-    /// Replace the replayed run's recording when it already exists (refused otherwise, before
-    /// the run; `--check` without --output records to out/<recording>.replay.mcap).
+    /// Replace an --output recording that already exists (refused otherwise, before the run).
+    /// `--check` without --output records to out/<recording>.replay.mcap, the check's own file,
+    /// replaced by the next check.
     #[arg(long)]
     force: bool,
     /// Passed to `dora run --stop-after` (e.g. 30s).
@@ -310,6 +311,11 @@ fn loop_cameras(doc: &mut Value) -> bool {
     any
 }
 
+/// Whether two paths name one existing file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    matches!((a.canonicalize(), b.canonicalize()), (Ok(a), Ok(b)) if a == b)
+}
+
 /// `garmentflow record`.
 pub fn record(args: &RecordArgs) -> ExitCode {
     let mut doc = match load(&args.dataflow) {
@@ -418,8 +424,16 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
         (None, true) => Some(PathBuf::from(format!("out/{stem}.replay.mcap"))),
         (None, false) => None,
     };
-    if let Err(e) = garmentflow_types::refuse_existing(&output, args.force) {
+    // A check's own recording is replaced by the next check (the regression loop is "replay
+    // after every change"); a recording the user named is not.
+    let replace = args.force || args.output.is_none();
+    if let Err(e) = garmentflow_types::refuse_existing(&output, replace) {
         return fail(e.to_string());
+    }
+    if let Some(out) = &args.output {
+        if same_file(out, &args.recording) {
+            return fail(format!("{}: the replay would record over the recording it plays", out.display()));
+        }
     }
     if let Some(Err(e)) = output.as_deref().map(create_parent) {
         return fail(e);
@@ -452,7 +466,7 @@ pub fn replay(args: &ReplayArgs) -> ExitCode {
         None
     };
     if let Some(out) = &output {
-        nodes(&mut doc).push(recorder_node(out, None, &replayed, args.force));
+        nodes(&mut doc).push(recorder_node(out, None, &replayed, replace));
     }
     let written = written_beside(&beside, &stem, "replay");
     if let Err(e) = run_written(&doc, &written, &beside, args.stop_after.as_deref()) {

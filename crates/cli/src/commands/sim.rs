@@ -201,33 +201,43 @@ fn write_frame(dir: &Path, name: &str, frame: &Frame) -> Result<(), Failure> {
     Ok(())
 }
 
-/// The frame files `write_frame` writes first: one being there means the frame is.
-fn frame_files(dir: &Path, name: &str) -> [PathBuf; 2] {
-    ["rgb", "depth"].map(|sub| dir.join(sub).join(format!("{name}.png")))
+/// The files `write_frame` writes for frame `name` (the point label only for single-garment
+/// frames, but it may be there from an earlier run).
+fn frame_files(dir: &Path, name: &str) -> [PathBuf; 3] {
+    [
+        dir.join("rgb").join(format!("{name}.png")),
+        dir.join("depth").join(format!("{name}.png")),
+        dir.join("point").join(format!("{name}.json")),
+    ]
 }
 
-/// Puts the layout's camera calibration in the folder. A folder that already holds another
-/// camera's is refused without `force`: frames of two calibrations do not make one recording.
-fn copy_camera(layout: &CellLayout, dir: &Path, force: bool) -> Result<(), Failure> {
-    std::fs::create_dir_all(dir).map_err(|e| InputError::new(dir, e.to_string()))?;
+/// The layout's camera calibration for the folder, checked before any work: `None` when the
+/// folder holds it already. A folder holding another camera's is refused without `force`:
+/// frames of two calibrations do not make one recording.
+fn camera_for(layout: &CellLayout, dir: &Path, force: bool) -> Result<Option<Vec<u8>>, Failure> {
     let source = &layout.camera_file;
     let target = dir.join("camera.yaml");
     let wanted = std::fs::read(source).map_err(|e| InputError::io(source, "cannot read", e))?;
     match std::fs::read(&target) {
-        Ok(held) if held == wanted => return Ok(()),
-        Ok(_) if !force => {
-            return Err(InputError::new(
-                &target,
-                format!(
-                    "holds another camera's calibration than {}: pass --force to replace it, or choose another folder",
-                    source.display()
-                ),
-            )
-            .into())
-        }
-        _ => {}
+        Ok(held) if held == wanted => Ok(None),
+        Ok(_) if !force => Err(InputError::new(
+            &target,
+            format!(
+                "holds another camera's calibration than {}: pass --force to replace it, or choose another folder",
+                source.display()
+            ),
+        )
+        .into()),
+        _ => Ok(Some(wanted)),
     }
-    garmentflow_types::write_atomic(&target, &wanted)?;
+}
+
+/// Writes the calibration [`camera_for`] chose (the folder created either way).
+fn write_camera(dir: &Path, camera: Option<Vec<u8>>) -> Result<(), Failure> {
+    std::fs::create_dir_all(dir).map_err(|e| InputError::new(dir, e.to_string()))?;
+    if let Some(bytes) = camera {
+        garmentflow_types::write_atomic(&dir.join("camera.yaml"), &bytes)?;
+    }
     Ok(())
 }
 
@@ -277,9 +287,10 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             let mut files = frame_files(output, "000000").to_vec();
             files.push(output.join("state.json"));
             garmentflow_types::refuse_existing(&files, args.force)?;
+            let camera = camera_for(&layout, output, args.force)?;
             let (cell, drops) = Scenario::named(&s.scenario, s.seed, s.garment.as_deref())?.build_counted(&layout)?;
             let frame = render(&cell, &mut Rng::new(s.seed));
-            copy_camera(&layout, output, args.force)?;
+            write_camera(output, camera)?;
             write_frame(output, "000000", &frame)?;
             let state = serde_json::to_string(&cell.save()).map_err(|e| SimError::State(e.to_string()))?;
             garmentflow_types::write_atomic(&output.join("state.json"), state.as_bytes())?;
@@ -311,7 +322,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             // More garments or seeds may join a folder; the scenes already in it stay.
             let files = items.iter().flat_map(|(g, s, seed)| frame_files(&output.join(g), &format!("{s}_{seed}")));
             garmentflow_types::refuse_existing(files, args.force)?;
-            copy_camera(&layout, output, args.force)?;
+            write_camera(output, camera_for(&layout, output, args.force)?)?;
             let progress = Progress::new(items.len() as u64, "scenes");
             let written = in_parallel(&items, *jobs, |(garment, scenario, seed)| -> Result<(), Failure> {
                 let cell = Scenario::named(scenario, *seed, Some(garment))?.build(&layout)?;
@@ -330,7 +341,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
                 .iter()
                 .flat_map(|g| (0..*frames).flat_map(move |k| frame_files(&output.join(&g.name), &format!("{k:06}"))));
             garmentflow_types::refuse_existing(files, args.force)?;
-            copy_camera(&layout, output, args.force)?;
+            write_camera(output, camera_for(&layout, output, args.force)?)?;
             let progress = Progress::new((specs.len() * *frames) as u64, "frames");
             for (i, spec) in specs.iter().enumerate() {
                 let dir = output.join(&spec.name);

@@ -123,10 +123,15 @@ impl RobotStage {
         let config = &self.settings.driver;
         if self.link.ensure(|| UrDriver::connect(config)) {
             self.last_good = Instant::now();
-            if std::mem::take(&mut self.stop_owed) {
-                let stopped = self.link.device.as_mut().map(|d| d.stop(self.settings.stop_deceleration));
-                if let Some(Err(e)) = stopped {
-                    eprintln!("warning: robot: stopping the arm after the link came back: {e}");
+            if self.stop_owed {
+                match self.link.device.as_mut().map(|d| d.stop(self.settings.stop_deceleration)) {
+                    Some(Ok(())) => self.stop_owed = false,
+                    // Still owed: the link goes down again and the stop is the next try's first.
+                    Some(Err(e)) => {
+                        eprintln!("warning: robot: stopping the arm after the link came back: {e}");
+                        self.link.lose(&e);
+                    }
+                    None => {}
                 }
             }
         }
@@ -140,8 +145,16 @@ impl Stage for RobotStage {
                 let command = read_robot_command(m, data)?;
                 let s = &self.settings;
                 let mut arm = UrArm { driver: self.link.device.as_mut(), settings: s };
-                if let Err(e) = self.gate.command(&s.envelope, command, &mut arm) {
-                    eprintln!("warning: robot: {e}");
+                match self.gate.command(&s.envelope, command, &mut arm) {
+                    Ok(()) => {}
+                    // The controller's script connection broke: the link is lost as when the
+                    // stream breaks, and the arm is owed a stop when it is back.
+                    Err(ArmError::Driver(e @ (DriverError::Disconnected(_) | DriverError::Protocol(_)))) => {
+                        eprintln!("warning: robot: {e}");
+                        self.link.lose(&e);
+                        self.stop_owed = true;
+                    }
+                    Err(e) => eprintln!("warning: robot: {e}"),
                 }
             }
             "tick" => {

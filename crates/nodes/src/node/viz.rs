@@ -78,13 +78,14 @@ impl Node for VizNode {
     type Args = VizArgs;
 
     fn build(args: VizArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
-        let target = if args.viz.contains("://") || Path::new(&args.viz).is_absolute() {
+        let streamed = garmentflow_viz::streams_to_viewer(&args.viz);
+        let target = if streamed || Path::new(&args.viz).is_absolute() {
             args.viz
         } else {
             ctx.path(Path::new(&args.viz)).to_string_lossy().into_owned()
         };
-        if !target.contains("://") {
-            garmentflow_types::refuse_existing([&target], args.viz_force)?;
+        if !streamed && Path::new(&target).exists() && !args.viz_force {
+            eyre::bail!("{target}: already exists: set GARMENTFLOW_VIZ_FORCE (--viz-force) to replace it, or log elsewhere");
         }
         let stage = VizStage::open(&target, args.camera.load(ctx)?, args.robot.load(ctx)?, args.viz_every)?;
         Ok(Launch::Stage(Box::new(stage)))
