@@ -446,7 +446,6 @@ impl Leaf<Cell> for Motion {
         // halted it already, but a frozen or dropped stream (reported as a fault by the robot
         // node) leaves an arm that may still move with no one watching it; a stop is always safe.
         let Some(robot) = ctx.world.robot().cloned() else {
-            ctx.world.stop_arm();
             return ctx.fail("robot state lost");
         };
         if let Some(fault) = robot.fault {
