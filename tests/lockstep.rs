@@ -93,6 +93,7 @@ fn a_hanging_trial_reports_the_whole_task() {
     assert!(stdout.contains("| fd | 1/1 | 100 % (1/1) [21–100] |"), "{stdout}");
     // The tree's verdict rests on the hang check, and agrees with the physics'.
     assert!(stdout.contains("equals the physics' (on the peg or not) in 1/1 runs"), "{stdout}");
+    let _ = std::fs::remove_dir_all(json.parent().unwrap());
 }
 
 #[test]

@@ -334,6 +334,8 @@ mod tests {
 
         let err = SqliteLog::create(&path.with_extension("sqlite"), "<root/>", &nodes, true).err().unwrap();
         assert!(err.to_string().contains("a tree log is a `.db3` file"), "{err}");
+        drop(db);
+        let _ = std::fs::remove_dir_all(path.parent().unwrap());
     }
 
     #[test]
@@ -352,5 +354,6 @@ mod tests {
         want.extend([250, 0, 0, 0, 0, 0, 3, 0, 1]);
         want.extend([250, 0, 0, 0, 0, 1, 70, 0, 3]);
         assert_eq!(bytes, want);
+        let _ = std::fs::remove_dir_all(path.parent().unwrap());
     }
 }
