@@ -201,6 +201,7 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
     if plan.without.contains(&sim.id) {
         eyre::bail!("{file}: `{}` is the simulated cell; it cannot be left out", sim.id);
     }
+    let depth_outputs: Vec<String> = sim.outputs.iter().filter(|o| o.ends_with("depth")).cloned().collect();
     let overrides = [
         ("GARMENTFLOW_SCENARIO", plan.scenario.clone()),
         ("GARMENTFLOW_SEED", plan.seed.map(|s| s.to_string())),
@@ -216,10 +217,8 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
             override_env(viz, "GARMENTFLOW_VIZ_FORCE", "true".into(), &file)?;
         }
     }
-    let sim = flow.nodes.iter().find(|n| n.node_name() == Some("sim")).expect("found above");
-    let depth_outputs = sim.outputs.iter().filter(|o| o.ends_with("depth"));
     let frame_files =
-        plan.last_frames.iter().flat_map(|dir| depth_outputs.clone().map(move |o| dir.join(format!("{o}.png"))));
+        plan.last_frames.iter().flat_map(|dir| depth_outputs.iter().map(move |o| dir.join(format!("{o}.png"))));
     garmentflow_types::refuse_existing(plan.transcript.iter().cloned().chain(frame_files), plan.force)?;
     if let Some(profile) = &plan.profile {
         override_profile(&mut flow, profile, &file)?;

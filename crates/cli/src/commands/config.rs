@@ -58,9 +58,7 @@ pub fn run(args: &ConfigArgs) -> ExitCode {
     match &args.action {
         ConfigAction::Check { dataflows } => check(dataflows),
         ConfigAction::Deploy { dataflow, machines, others, working_dirs, output, force } => {
-            let onto_source = output
-                .as_ref()
-                .is_some_and(|o| matches!((o.canonicalize(), dataflow.canonicalize()), (Ok(a), Ok(b)) if a == b));
+            let onto_source = output.as_ref().is_some_and(|o| super::same_file(o, dataflow));
             let written = if onto_source {
                 Err(eyre::eyre!("{}: the split would replace the file it is split from", dataflow.display()))
             } else {

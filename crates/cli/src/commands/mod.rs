@@ -13,6 +13,11 @@ pub mod recording;
 pub mod sim;
 pub mod tree;
 
+/// Whether two paths name one existing file (an output that would replace its own input).
+pub fn same_file(a: &std::path::Path, b: &std::path::Path) -> bool {
+    matches!((a.canonicalize(), b.canonicalize()), (Ok(a), Ok(b)) if a == b)
+}
+
 /// Creates the folder a file is about to be written in (none for a bare file name).
 pub fn create_parent(file: &std::path::Path) -> Result<(), String> {
     match file.parent().filter(|d| !d.as_os_str().is_empty()) {

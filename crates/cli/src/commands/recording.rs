@@ -7,7 +7,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode};
 
-use super::create_parent;
+use super::{create_parent, same_file};
 use clap::Args;
 use garmentflow_nodes::recording::read_attachment;
 use garmentflow_recording::compare::{compare as compare_recordings, Comparison, Tolerance};
@@ -309,11 +309,6 @@ fn loop_cameras(doc: &mut Value) -> bool {
         }
     }
     any
-}
-
-/// Whether two paths name one existing file.
-fn same_file(a: &Path, b: &Path) -> bool {
-    matches!((a.canonicalize(), b.canonicalize()), (Ok(a), Ok(b)) if a == b)
 }
 
 /// `garmentflow record`.
