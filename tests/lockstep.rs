@@ -139,6 +139,18 @@ fn bad_dataflows_and_choices_are_refused_with_the_file_and_the_reason() {
     let err = run(&unprofiled, &["--profile", "config/regions/collar.yaml"]);
     assert!(err.contains("unprofiled.yml: no node reads a region profile"), "{err}");
 
+    // Regions to choose between must be segmented from the same image.
+    let err = run(
+        &repo().join("dataflow.sim.yml"),
+        &["--profile", "config/regions/collar.yaml,config/regions/collar-learned.yaml"],
+    );
+    assert!(
+        err.contains("node `segmenter`")
+            && err.contains("collar.yaml segments the RGB image and")
+            && err.contains("collar-learned.yaml the depth image"),
+        "{err}"
+    );
+
     let out = garmentflow_in(&repo(), &["eval", "hanging", "--garments", "XX"]).output().unwrap();
     assert!(!out.status.success() && text(&out).1.contains("no garment `XX` in the catalogue"), "{:?}", text(&out));
     let _ = std::fs::remove_dir_all(&dir);
@@ -207,4 +219,41 @@ fn the_predicted_point_baselines_run_in_the_dataflow() {
         assert!(stdout.contains("tree halted after attempt"), "{baseline}: {stdout}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn trousers_are_grasped_by_the_waistband_and_hung_by_it_and_the_waistband_is_not_on_shirts() {
+    // The waistband's profile (HSV on the green-painted band) with the same tree and operators.
+    let args = ["sim", "run", "--without", "viz", "--garment", "trousers", "--scenario", "cr1", "--seed", "1"];
+    let out = garmentflow_in(&repo(), &args).args(["--profile", "config/regions/waistband.yaml"]).output().unwrap();
+    let (stdout, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("on the region, lifted: grasp succeeded (trousers)"), "the waistband was never lifted\n{err}");
+    assert!(err.contains("a garment hangs on the peg (trousers)"), "{err}");
+    // By the physics' account, and the tree says so too (its hang check saw them on the rod).
+    assert!(stdout.starts_with("hangs on the peg (tree succeeded after attempt 1"), "{stdout}");
+
+    // On a folded shirt the waistband's segmenter finds nothing, frame after frame.
+    let args = ["sim", "run", "--without", "viz", "--garment", "TS", "--seconds", "20"];
+    let out = garmentflow_in(&repo(), &args).args(["--profile", "config/regions/waistband.yaml"]).output().unwrap();
+    let (stdout, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("Perceive: no region visible in 10 frames") && err.contains("empty mask"), "{err}");
+    assert!(stdout.starts_with("never grasped (tree failed after attempt 3"), "{stdout}");
+}
+
+#[test]
+fn a_mixed_pile_is_segmented_region_by_region() {
+    // A shirt and a pair of trousers dropped together; the segmenter looks for collars and
+    // waistbands in every frame and sends the region it finds most of, each frame naming its
+    // profile so that the clusterer, surface variation and pose use that region's parameters.
+    let profiles = "config/regions/collar.yaml,config/regions/waistband.yaml";
+    let args = ["sim", "run", "--without", "viz", "--garment", "TS,trousers", "--scenario", "cr2", "--seed", "1"];
+    let out = garmentflow_in(&repo(), &args).args(["--profile", profiles]).output().unwrap();
+    let (stdout, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("scene cr2 (seed 1) with trousers, TS"), "{err}");
+    assert!(err.contains("segmenter: frame sim000000: region collar (collar 4101 px, waistband 3342 px)"), "{err}");
+    assert!(err.contains("region waistband (collar"), "the waistband was never chosen\n{err}");
+    assert!(stdout.starts_with("hangs on the peg (tree succeeded"), "{stdout}");
 }

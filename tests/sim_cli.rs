@@ -283,3 +283,27 @@ fn grasp_strategies_are_scored_by_the_physics_on_the_same_scenes() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("models/none.json"), "{err}");
 }
+
+#[test]
+fn the_waistband_is_scored_on_waistband_garments_and_a_trial_reruns_with_them() {
+    // Table II's layout for the second region: the waistband profile (HSV on the green band) on
+    // scenes drawn from the waistband garments.
+    let args =
+        ["eval", "grasping", "--profile", "config/regions/waistband.yaml", "--garments", "trousers,shorts,skirt"];
+    let json = temp("waistband").with_extension("jsonl");
+    let _ = std::fs::remove_file(&json);
+    let run = [&args[..], &["--scenarios", "fd", "--scenes", "1", "--strategies", "ours", "--results"]].concat();
+    let out = garmentflow(&[&run[..], &[json.to_str().unwrap()]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&json).unwrap();
+    let t: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    assert!(["trousers", "shorts", "skirt"].contains(&t["garment"].as_str().unwrap()), "{t}");
+    let command = t["command"].as_str().unwrap();
+    assert!(command.contains("--garments trousers,shorts,skirt"), "{command}");
+    // Folded, the band lies in plain view: found and lifted.
+    assert_eq!(t["outcome"], "success", "{t}");
+    let _ = std::fs::remove_file(&json);
+    let out = garmentflow(&["eval", "grasping", "--garments", "TS,kilt", "--scenes", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("no garment `kilt`"), "{err}");
+}

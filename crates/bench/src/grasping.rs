@@ -36,6 +36,9 @@ pub struct GraspingEval {
     pub profile: PathBuf,
     /// Scenarios (`fd`, `cr1` … `cr4`).
     pub scenarios: Vec<String>,
+    /// The garments the scenes are made of: one catalogue name, or a comma-separated pool each
+    /// garment is drawn from (see [`Scenario::named`]); `None`: TS folded, shirts crumpled.
+    pub garments: Option<String>,
     /// Seeds of each scenario.
     pub seeds: Vec<u64>,
     /// Methods, by name: [`Strategy::NAMES`] and [`PointOrientation::NAMES`].
@@ -78,6 +81,9 @@ impl GraspingEval {
         let path = |p: &PathBuf| p.display().to_string();
         words.extend(["--layout".into(), path(&self.layout), "--profile".into(), path(&self.profile)]);
         words.extend(["--scenarios".into(), scenario.into(), "--first-seed".into(), seed.to_string()]);
+        if let Some(g) = &self.garments {
+            words.extend(["--garments".into(), g.clone()]);
+        }
         words.extend(["--scenes".into(), "1".into(), "--strategies".into(), method.into()]);
         if let Some(m) = &self.point_model {
             words.extend(["--point-model".into(), path(m)]);
@@ -109,7 +115,7 @@ impl GraspingEval {
             }
         }
         for s in &self.scenarios {
-            Scenario::named(s, 0, None).map_err(|m| InputError::new(&self.layout, m.to_string()))?;
+            Scenario::named(s, 0, self.garments.as_deref()).map_err(|m| BenchError::Choice(m.to_string()))?;
         }
         Ok((layout, profile))
     }
@@ -129,7 +135,7 @@ impl GraspingEval {
         // has covered every configuration alike.
         for &seed in &self.seeds {
             for scenario in &self.scenarios {
-                let garment = scene_garment(scenario, seed)?;
+                let garment = scene_garment(scenario, seed, self.garments.as_deref())?;
                 let todo: Vec<String> = self
                     .methods
                     .iter()
@@ -172,7 +178,7 @@ impl GraspingEval {
     ) -> Result<Vec<TrialRecord>, BenchError> {
         let at = |e: &dyn std::fmt::Display| BenchError::Trial(format!("scene {scenario} seed {seed}: {e}"));
         let started = Instant::now();
-        let scene = Scenario::named(scenario, seed, None).map_err(|e| at(&e))?;
+        let scene = Scenario::named(scenario, seed, self.garments.as_deref()).map_err(|e| at(&e))?;
         let garment = scene.garments.iter().map(|g| g.name.as_str()).collect::<Vec<_>>().join("+");
         let mut cell = scene.build(layout).map_err(|e| at(&e))?;
         let saved = cell.save();
@@ -275,8 +281,8 @@ impl GraspingEval {
     }
 }
 
-/// The scene's garments, `+`-joined, from its scenario and seed (without building it).
-pub fn scene_garment(scenario: &str, seed: u64) -> Result<String, BenchError> {
-    let scene = Scenario::named(scenario, seed, None).map_err(|e| BenchError::Choice(e.to_string()))?;
+/// The scene's garments, `+`-joined, from its scenario, seed and garment pool (without building it).
+pub fn scene_garment(scenario: &str, seed: u64, garments: Option<&str>) -> Result<String, BenchError> {
+    let scene = Scenario::named(scenario, seed, garments).map_err(|e| BenchError::Choice(e.to_string()))?;
     Ok(scene.garments.iter().map(|g| g.name.as_str()).collect::<Vec<_>>().join("+"))
 }

@@ -29,6 +29,24 @@ pub enum RegionSegmenter {
     Onnx(Box<OnnxSegmenter>),
 }
 
+impl SegmenterInput {
+    /// The image a configured segmenter reads (without opening it).
+    pub fn of(config: &SegmenterConfig) -> Self {
+        match config {
+            SegmenterConfig::Hsv => SegmenterInput::Rgb,
+            SegmenterConfig::MaskFiles { .. } | SegmenterConfig::Onnx { .. } => SegmenterInput::Depth,
+        }
+    }
+
+    /// The image, in words.
+    pub fn image(self) -> &'static str {
+        match self {
+            SegmenterInput::Depth => "the depth image",
+            SegmenterInput::Rgb => "the RGB image",
+        }
+    }
+}
+
 impl RegionSegmenter {
     /// Opens the segmenter `profile` names (loading the model, for the U-Net, with the profile's
     /// threads or `threads` when given: a benchmark running one scene per core wants one).

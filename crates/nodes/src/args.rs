@@ -10,24 +10,47 @@ use garmentflow_types::CameraModel;
 
 use crate::runtime::BuildContext;
 
-/// The region profile.
+/// The region profile, or several: the cell then chooses the region per frame.
 #[derive(clap::Args, Debug, Clone)]
 pub struct ProfileArg {
-    /// Region profile (config/regions/<region>.yaml): the stage's variant and parameters.
+    /// Region profile (config/regions/<region>.yaml): the stage's variant and parameters. Several,
+    /// comma-separated (`collar.yaml,waistband.yaml`): the segmenter picks, per frame, the region
+    /// it finds most of, and the other stages follow the region each frame names; they start on
+    /// the first.
     #[arg(long, env = "GARMENTFLOW_PROFILE")]
     pub profile: PathBuf,
 }
 
 impl ProfileArg {
-    /// Reads and checks the profile.
-    pub fn load(&self, ctx: &BuildContext) -> eyre::Result<RegionProfile> {
-        Ok(RegionProfile::from_file(&ctx.path(&self.profile))?)
+    /// The profile files named, in order, taken from the dataflow's folder when relative.
+    pub fn paths(&self, ctx: &BuildContext) -> Vec<PathBuf> {
+        split_profiles(&self.profile).iter().map(|p| ctx.path(p)).collect()
     }
 
-    /// Reads and checks the profile; the file read.
-    pub fn check(&self, ctx: &BuildContext) -> eyre::Result<PathBuf> {
-        self.load(ctx).map(|_| ctx.path(&self.profile))
+    /// Reads and checks every profile named; the first, which the stage starts on.
+    pub fn load(&self, ctx: &BuildContext) -> eyre::Result<RegionProfile> {
+        let mut all = self.load_all(ctx)?;
+        Ok(all.remove(0).1)
     }
+
+    /// Reads and checks every profile named, with its file.
+    pub fn load_all(&self, ctx: &BuildContext) -> eyre::Result<Vec<(PathBuf, RegionProfile)>> {
+        let paths = self.paths(ctx);
+        if paths.is_empty() {
+            eyre::bail!("GARMENTFLOW_PROFILE / --profile names no region profile");
+        }
+        paths.into_iter().map(|p| Ok((p.clone(), RegionProfile::from_file(&p)?))).collect()
+    }
+
+    /// Reads and checks every profile named; the files read.
+    pub fn check(&self, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
+        Ok(self.load_all(ctx)?.into_iter().map(|(p, _)| p).collect())
+    }
+}
+
+/// The profiles of a comma-separated list, blanks around the names dropped.
+pub fn split_profiles(list: &std::path::Path) -> Vec<PathBuf> {
+    list.to_string_lossy().split(',').map(str::trim).filter(|p| !p.is_empty()).map(PathBuf::from).collect()
 }
 
 /// The camera model.

@@ -160,17 +160,25 @@ fn override_env(node: &mut NodeSpec, key: &str, value: String, file: &str) -> ey
     Ok(())
 }
 
-/// Points every node that reads a region profile at `profile` (resolved against the working
-/// directory, as a command-line path is, not the dataflow's folder).
+/// Points every node that reads a region profile at `profile` (one file or a comma-separated
+/// list, each resolved against the working directory, as a command-line path is, not the
+/// dataflow's folder).
 fn override_profile(flow: &mut Dataflow, profile: &std::path::Path, file: &str) -> eyre::Result<()> {
-    let absolute = std::path::absolute(profile).map_err(|e| eyre::eyre!("{}: {e}", profile.display()))?;
-    if !absolute.is_file() {
-        eyre::bail!("{}: no such region profile", profile.display());
+    let mut absolute = Vec::new();
+    for one in crate::args::split_profiles(profile) {
+        let path = std::path::absolute(&one).map_err(|e| eyre::eyre!("{}: {e}", one.display()))?;
+        if !path.is_file() {
+            eyre::bail!("{}: no such region profile", one.display());
+        }
+        absolute.push(path.display().to_string());
+    }
+    if absolute.is_empty() {
+        eyre::bail!("--profile names no region profile");
     }
     let key = "GARMENTFLOW_PROFILE";
     let mut any = false;
     for n in flow.nodes.iter_mut().filter(|n| n.env.contains_key(key)) {
-        override_env(n, key, absolute.display().to_string(), file)?;
+        override_env(n, key, absolute.join(","), file)?;
         any = true;
     }
     if !any {

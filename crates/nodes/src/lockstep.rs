@@ -20,7 +20,7 @@ use std::time::Duration;
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 
 use crate::dataflow::{Dataflow, NodeSpec, Source};
-use crate::runtime::{Outbox, Payload, Stage, CLOCK_NS};
+use crate::runtime::{Outbox, Payload, RegionFollower, Stage, CLOCK_NS};
 
 /// Deliveries allowed within one instant before the run is refused as a loop (a node answering
 /// its own output, directly or round a cycle): the sim dataflow needs a few dozen.
@@ -58,6 +58,8 @@ pub struct Lockstep {
     timers: Vec<(u64, usize, String)>,
     now_ms: u64,
     queue: VecDeque<Delivery>,
+    /// Per stage, the region profile its frames name (as [`crate::runtime::run_stage`] keeps it).
+    regions: Vec<RegionFollower>,
 }
 
 impl Lockstep {
@@ -88,7 +90,8 @@ impl Lockstep {
                 }
             }
         }
-        Ok(Self { ids, stages, routes, timers, now_ms: 0, queue: VecDeque::new() })
+        let regions = ids.iter().map(|_| RegionFollower::default()).collect();
+        Ok(Self { ids, stages, routes, timers, now_ms: 0, queue: VecDeque::new(), regions })
     }
 
     /// Every node's id and stage (`None`: left out), in file order: to hand the stages what
@@ -146,7 +149,10 @@ impl Lockstep {
             }
             let mut out = Outbox::default();
             let Some(stage) = self.stages[d.to].as_mut() else { continue };
-            if let Err(e) = stage.on_input(&d.input, &d.metadata, &d.data, &mut out) {
+            let handled = self.regions[d.to]
+                .follow(stage.as_mut(), &d.metadata)
+                .and_then(|()| stage.on_input(&d.input, &d.metadata, &d.data, &mut out));
+            if let Err(e) = handled {
                 // As under dora: one bad message is reported and dropped, the node goes on.
                 eprintln!("warning: {} input `{}`: {e:#}", self.ids[d.to], d.input);
             }

@@ -80,12 +80,13 @@ pub fn frame_id(metadata: &MetadataParameters) -> eyre::Result<String> {
         .ok_or_else(|| eyre::eyre!("metadata has neither `{FRAME_ID}` nor an integer `{TIMESTAMP}`"))
 }
 
-/// The metadata to pass downstream: the frame's identity and timing, without stage-specific keys.
+/// The metadata to pass downstream: the frame's identity, timing and region (the profile it was
+/// segmented for, when the segmenter chose one), without stage-specific keys.
 pub fn frame_metadata(metadata: &MetadataParameters) -> MetadataParameters {
-    let mut m: MetadataParameters = [FRAME_ID, TIMESTAMP, WIDTH, HEIGHT, FOCAL_LENGTH, RESOLUTION, DEPTH_SCALE]
-        .iter()
-        .filter_map(|k| metadata.get(*k).map(|v| (k.to_string(), v.clone())))
-        .collect();
+    let keys =
+        [FRAME_ID, TIMESTAMP, WIDTH, HEIGHT, FOCAL_LENGTH, RESOLUTION, DEPTH_SCALE, crate::runtime::REGION_PROFILE];
+    let mut m: MetadataParameters =
+        keys.iter().filter_map(|k| metadata.get(*k).map(|v| (k.to_string(), v.clone()))).collect();
     if let Ok(id) = frame_id(metadata) {
         m.insert(FRAME_ID.into(), Parameter::String(id));
     }

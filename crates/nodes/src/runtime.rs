@@ -173,6 +173,42 @@ pub fn apply_profile(node: &str, stage: &mut dyn Stage, path: &Path) -> eyre::Re
     }
 }
 
+/// Metadata key of the region profile a frame was segmented for (String, the profile's file as
+/// the segmenter's dataflow names it): set when the segmenter chooses among several regions, and
+/// carried downstream with the frame's other keys, so that every later stage applies that
+/// region's parameters to that frame.
+pub const REGION_PROFILE: &str = "region_profile";
+
+/// Keeps a stage on the region its inputs name ([`REGION_PROFILE`]): when a frame names another
+/// profile than the last, the stage switches to it before handling the frame. Profiles are read
+/// once each.
+#[derive(Default)]
+pub struct RegionFollower {
+    current: Option<String>,
+    read: std::collections::HashMap<String, RegionProfile>,
+}
+
+impl RegionFollower {
+    /// Switches `stage` to the profile `metadata` names, if that is not the one it follows; the
+    /// error when the profile cannot be read or used (the stage keeps the one it had, and the
+    /// next frame of that region tries again).
+    pub fn follow(&mut self, stage: &mut dyn Stage, metadata: &MetadataParameters) -> eyre::Result<()> {
+        let Some(Parameter::String(path)) = metadata.get(REGION_PROFILE) else { return Ok(()) };
+        if self.current.as_ref() == Some(path) {
+            return Ok(());
+        }
+        if !self.read.contains_key(path) {
+            let profile = RegionProfile::from_file(Path::new(path))?;
+            self.read.insert(path.clone(), profile);
+        }
+        stage
+            .switch_profile(&self.read[path])
+            .map_err(|e| e.wrap_err(format!("the frame's region profile {path} cannot be used")))?;
+        self.current = Some(path.clone());
+        Ok(())
+    }
+}
+
 /// A payload to send.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Payload {
@@ -584,6 +620,7 @@ pub fn run_stage(
     let mut window = ReportWindow::new();
     let mut profile_error = None;
     let id = node.id().to_string();
+    let mut region = RegionFollower::default();
     loop {
         if let (Some(plane), Some(report)) = (plane.as_mut(), window.due(&id, &profile_error)) {
             plane.report(&report);
@@ -629,7 +666,9 @@ pub fn run_stage(
         match event {
             Event::Input { id, metadata, data } => {
                 let started = std::time::Instant::now();
-                let handled = stage.on_input(id.as_str(), &metadata.parameters, &data, &mut out);
+                let handled = region
+                    .follow(stage.as_mut(), &metadata.parameters)
+                    .and_then(|()| stage.on_input(id.as_str(), &metadata.parameters, &data, &mut out));
                 if let Err(e) = &handled {
                     eprintln!("warning: {} input `{id}`: {e:#}", node.id());
                 }

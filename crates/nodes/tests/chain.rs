@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use dora_node_api::{DoraArray, IntoArrow, MetadataParameters, Parameter};
 use garmentflow_nodes::registry;
-use garmentflow_nodes::runtime::{Outbox, Stage};
+use garmentflow_nodes::runtime::{Outbox, RegionFollower, Stage, REGION_PROFILE};
 use garmentflow_perception::{GraspEstimate, GraspParams, Strategy};
 
 fn repo() -> PathBuf {
@@ -19,7 +19,10 @@ type Message = (String, MetadataParameters, DoraArray);
 fn feed(stage: &mut dyn Stage, inputs: Vec<(&str, MetadataParameters, DoraArray)>) -> Vec<Message> {
     let mut out = Outbox::default();
     let mut sent = Vec::new();
+    // As the runtime does: the stage takes the region each frame names before handling it.
+    let mut region = RegionFollower::default();
     for (id, meta, data) in inputs {
+        region.follow(stage, &meta).unwrap();
         stage.on_input(id, &meta, &data, &mut out).unwrap();
         sent.extend(out.drain().map(|(o, m, p)| (o, m, p.into_arrow())));
     }
@@ -105,6 +108,23 @@ fn a_region_the_profile_does_not_see_is_reported_as_no_grasp() {
     for (_, meta, data) in &poses {
         assert_eq!(meta.get("no_grasp"), Some(&Parameter::String("empty mask".into())));
         assert_eq!(data.len(), 0);
+    }
+}
+
+#[test]
+fn with_several_profiles_each_frame_takes_the_region_found_and_every_stage_follows_it() {
+    // Waistband first: the stages start on its parameters (80 candidates), the segmenter finds
+    // only blue collars, and every frame names the collar's profile from the mask on — so the
+    // poses are the collar profile's alone, bit for bit, and say whose they are.
+    let (collar, waistband) = (repo().join("config/regions/collar.yaml"), repo().join("config/regions/waistband.yaml"));
+    let alone = run_chain(&collar);
+    let both = run_chain(Path::new(&format!("{},{}", waistband.display(), collar.display())));
+    assert_eq!(both.len(), alone.len());
+    for ((_, m, d), (_, m_alone, d_alone)) in both.iter().zip(&alone) {
+        assert_eq!(m.get(REGION_PROFILE), Some(&Parameter::String(collar.display().to_string())));
+        assert_eq!(m.get("no_grasp"), None);
+        let (got, want): (&[f64], &[f64]) = (d.try_into().unwrap(), d_alone.try_into().unwrap());
+        assert_eq!((got, m.get("pre_grasp")), (want, m_alone.get("pre_grasp")));
     }
 }
 

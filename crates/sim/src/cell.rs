@@ -571,6 +571,7 @@ impl SimCell {
             on_region,
             lifted,
             success: held > 0 && on_region && lifted >= lift_height - 0.05,
+            garment: self.state.grip.first().map(|h| h.garment),
         }
     }
 
@@ -627,6 +628,8 @@ pub struct GraspOutcome {
     pub lifted: f64,
     /// Held on the region and lifted to the lift height (5 cm tolerance).
     pub success: bool,
+    /// The garment held (of the first held vertex), if any.
+    pub garment: Option<usize>,
 }
 
 /// What a hang achieved.

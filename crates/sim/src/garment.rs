@@ -1,6 +1,7 @@
 //! Procedural garments: front and back panels on a square lattice, stitched into a closed garment
 //! along their seams, with a band (collar or waistband) sewn along the neck or waist opening whose
-//! vertices carry the region label.
+//! vertices carry the region label. Each band is painted in its region's tag colour (collars blue,
+//! waistbands green, as the region profiles in `config/regions/` say).
 //!
 //! Coordinates are the garment's own, lying flat: `x` across, `y` from hem to neck (waist), `z` out
 //! of the front panel; the back panel lies at `z = 0`, the front at `z = LAYER_GAP`.
@@ -16,9 +17,44 @@ pub const LAYER_GAP: f64 = 0.008;
 pub enum Cut {
     /// Torso, sleeves and a collar band around the neck.
     Shirt,
-    /// Waist, two legs and a waistband.
+    /// Waist, two legs and a waistband (trousers, shorts).
     Trousers,
+    /// Waist, one tube flaring towards the hem, and a waistband.
+    Skirt,
 }
+
+/// The structural region a garment's band is: what it is grasped by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Region {
+    /// A shirt's collar.
+    Collar,
+    /// The waistband of trousers, shorts and skirts.
+    Waistband,
+}
+
+impl Region {
+    /// The name a region profile gives it (its `region:` field).
+    pub fn name(self) -> &'static str {
+        match self {
+            Region::Collar => "collar",
+            Region::Waistband => "waistband",
+        }
+    }
+}
+
+impl Cut {
+    /// The region this cut's band is.
+    pub fn region(self) -> Region {
+        match self {
+            Cut::Shirt => Region::Collar,
+            Cut::Trousers | Cut::Skirt => Region::Waistband,
+        }
+    }
+}
+
+/// A skirt's waist, as a fraction of its hem width (`width`).
+const SKIRT_WAIST: f64 = 0.75;
 
 /// One garment variant: its cut, size, fabric and region band.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -175,6 +211,11 @@ impl GarmentSpec {
                 let in_outline = x.abs() <= self.width / 2.0 && (0.0..=self.length).contains(&y);
                 in_outline && (y >= waist_top || x.abs() >= self.neck_width / 2.0)
             }
+            Cut::Skirt => {
+                // Narrowest at the waist (the top), the full width at the hem.
+                let flare = SKIRT_WAIST + (1.0 - SKIRT_WAIST) * (1.0 - y / self.length);
+                x.abs() <= self.width / 2.0 * flare && (0.0..=self.length).contains(&y)
+            }
         }
     }
 
@@ -209,7 +250,7 @@ impl GarmentSpec {
                 }
                 false
             }
-            Cut::Trousers => y > self.length - 0.5 * s || y < 0.5 * s,
+            Cut::Trousers | Cut::Skirt => y > self.length - 0.5 * s || y < 0.5 * s,
         }
     }
 
@@ -333,7 +374,7 @@ impl GarmentSpec {
                             around(i, j).iter().any(|&(a, b)| hole(layer, a, b))
                                 && y > self.length - self.neck_depth - s
                         }
-                        Cut::Trousers => y > self.length - 0.5 * s,
+                        Cut::Trousers | Cut::Skirt => y > self.length - 0.5 * s,
                     };
                     if on_band && x.abs() <= self.width / 2.0 {
                         edge.push(k);
@@ -344,7 +385,7 @@ impl GarmentSpec {
             let angle = |k: usize| (vertices[k][1] - centre[1]).atan2(vertices[k][0] - centre[0]);
             match self.cut {
                 Cut::Shirt => edge.sort_by(|&a, &b| angle(a).total_cmp(&angle(b))),
-                Cut::Trousers => edge.sort_by(|&a, &b| vertices[a][0].total_cmp(&vertices[b][0])),
+                Cut::Trousers | Cut::Skirt => edge.sort_by(|&a, &b| vertices[a][0].total_cmp(&vertices[b][0])),
             }
             edge.dedup();
             if edge.len() < 2 {
@@ -361,7 +402,7 @@ impl GarmentSpec {
                         let len = (dx * dx + dy * dy).sqrt().max(1e-9);
                         [dx / len, dy / len]
                     }
-                    Cut::Trousers => [0.0, -1.0],
+                    Cut::Trousers | Cut::Skirt => [0.0, -1.0],
                 };
                 // Pointed collars: wider towards the front ends.
                 let end = (m as f64 / (n - 1) as f64 - 0.5).abs() * 2.0;
@@ -388,7 +429,8 @@ impl GarmentSpec {
 }
 
 /// The eleven garments of the paper's set (TS, S1, S2: shirts; L1, L2: long-sleeved shirts;
-/// P1, P2: polos; C1, C2: coats; D1, D2: denim jackets) plus a pair of trousers for the waistband.
+/// P1, P2: polos; C1, C2: coats; D1, D2: denim jackets), then the waistband garments: trousers,
+/// shorts and a skirt.
 pub fn catalogue() -> Vec<GarmentSpec> {
     let shirt =
         |name: &str, width: f64, length: f64, sleeve: f64, drop: f64, band: f64, mass: f64, damping: f64| GarmentSpec {
@@ -431,23 +473,32 @@ pub fn catalogue() -> Vec<GarmentSpec> {
             g.spacing = 0.05;
         }
     }
-    all.push(GarmentSpec {
-        name: "trousers".into(),
-        cut: Cut::Trousers,
-        width: 0.42,
-        length: 0.80,
+    let waisted = |name: &str, cut: Cut, width: f64, length: f64, leg_gap: f64, mass: f64, damping: f64| GarmentSpec {
+        name: name.into(),
+        cut,
+        width,
+        length,
         sleeve_length: 0.0,
         sleeve_width: default_sleeve_width(),
         sleeve_drop_deg: 0.0,
-        neck_width: 0.06,
+        neck_width: leg_gap,
         neck_depth: default_neck_depth(),
         band_width: 0.05,
         band_points: 0.0,
-        mass: 0.45,
-        damping: 0.05,
+        mass,
+        damping,
         friction: 0.9,
         spacing: 0.05,
-    });
+    };
+    all.push(waisted("trousers", Cut::Trousers, 0.42, 0.80, 0.06, 0.45, 0.05));
+    let mut shorts = waisted("shorts", Cut::Trousers, 0.44, 0.46, 0.05, 0.25, 0.04);
+    shorts.spacing = 0.045;
+    all.push(shorts);
+    // `width` is a skirt's hem; its waist is SKIRT_WAIST of that.
+    let mut skirt = waisted("skirt", Cut::Skirt, 0.56, 0.55, 0.0, 0.22, 0.03);
+    skirt.band_width = 0.04;
+    skirt.spacing = 0.045;
+    all.push(skirt);
     all
 }
 
@@ -533,11 +584,31 @@ mod tests {
     }
 
     #[test]
-    fn trousers_carry_a_waistband() {
-        let g = by_name("trousers").unwrap();
-        let m = g.mesh().unwrap();
-        let top = m.vertices.iter().zip(&m.region).filter(|(_, &r)| r).map(|(v, _)| v[1]).fold(f64::MAX, f64::min);
-        assert!(top > g.length - g.band_width - g.spacing, "waistband reaches down to y {top}");
+    fn trousers_shorts_and_the_skirt_carry_a_waistband_across_the_waist() {
+        for name in ["trousers", "shorts", "skirt"] {
+            let g = by_name(name).unwrap();
+            assert_eq!(g.cut.region(), Region::Waistband);
+            let m = g.mesh().unwrap();
+            let band: Vec<&[f64; 3]> = m.vertices.iter().zip(&m.region).filter(|(_, &r)| r).map(|(v, _)| v).collect();
+            let lowest = band.iter().map(|v| v[1]).fold(f64::MAX, f64::min);
+            assert!(lowest > g.length - g.band_width - g.spacing, "{name}: waistband reaches down to y {lowest}");
+            // Across the whole waist, not a patch of it.
+            let span =
+                band.iter().map(|v| v[0]).fold(f64::MIN, f64::max) - band.iter().map(|v| v[0]).fold(f64::MAX, f64::min);
+            let waist = if g.cut == Cut::Skirt { g.width * SKIRT_WAIST } else { g.width };
+            assert!(span > waist - 2.0 * g.spacing, "{name}: the band spans {span:.2} m of a {waist:.2} m waist");
+        }
+        // The skirt is one tube: no gap between legs below the waist.
+        let skirt = by_name("skirt").unwrap();
+        assert!(skirt.inside(Layer::Front, 0.0, 0.05) && !by_name("trousers").unwrap().inside(Layer::Front, 0.0, 0.05));
+    }
+
+    #[test]
+    fn shirts_are_grasped_by_the_collar_the_rest_by_the_waistband() {
+        for g in catalogue() {
+            let want = if g.cut == Cut::Shirt { "collar" } else { "waistband" };
+            assert_eq!(g.cut.region().name(), want, "{}", g.name);
+        }
     }
 
     #[test]

@@ -70,10 +70,24 @@ pub fn tag_point(cell: &SimCell, g: usize, metric: &[f64]) -> TaggedPoint {
 
 /// Colours of the scene.
 pub mod colours {
+    use crate::garment::Region;
+
     /// Garment cloth (white).
     pub const CLOTH: [u8; 3] = [232, 232, 228];
-    /// The region band (the blue paint of the paper's collars).
-    pub const REGION: [u8; 3] = [30, 60, 205];
+    /// A collar band: the blue paint of the paper's collars (inside `config/regions/collar.yaml`'s
+    /// `tag_colour`).
+    pub const COLLAR: [u8; 3] = [30, 60, 205];
+    /// A waistband: green paint (inside `config/regions/waistband.yaml`'s `tag_colour`), so that
+    /// the two regions' labels never mix.
+    pub const WAISTBAND: [u8; 3] = [40, 170, 60];
+
+    /// The paint of a region's band.
+    pub fn region(region: Region) -> [u8; 3] {
+        match region {
+            Region::Collar => COLLAR,
+            Region::Waistband => WAISTBAND,
+        }
+    }
     /// Table top.
     pub const TABLE: [u8; 3] = [150, 120, 90];
     /// Floor.
@@ -187,9 +201,10 @@ pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
     for (i, garment) in cell.garments().iter().enumerate() {
         let v = drawn_vertices(cell, i);
         let mesh = &garment.placed.mesh;
+        let paint = colours::region(garment.placed.spec.cut.region());
         for (k, tri) in mesh.triangles.iter().enumerate() {
             let (colour, bias) = if mesh.region_triangle[k] {
-                (colours::REGION, 0.004)
+                (paint, 0.004)
             } else {
                 (colours::CLOTH, if tri.iter().any(|&j| mesh.vertices[j][2] > 0.0) { 0.002 } else { 0.0 })
             };

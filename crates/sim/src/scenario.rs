@@ -14,7 +14,7 @@ use std::f64::consts::PI;
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 
 use crate::cell::{SimCell, SimError};
-use crate::garment::{GarmentSpec, LAYER_GAP};
+use crate::garment::{Cut, GarmentSpec, LAYER_GAP};
 use crate::world::{CellLayout, Landing, PlacedGarment};
 use garmentflow_types::rng::Rng;
 
@@ -76,6 +76,14 @@ impl Kind {
 
 fn place(spec: &GarmentSpec, pose: &Isometry3<f64>, fold_at: Option<f64>) -> Result<PlacedGarment, SimError> {
     let mesh = spec.mesh().map_err(|e| SimError::Model(e.to_string()))?;
+    // The garment's own origin: the middle of its outline. A folded waistband garment is centred
+    // by its folded outline instead, as an operator lays it: by the full outline, the trousers'
+    // band lay at the table's near edge, out of the arm's reach (fd seed 1: put down three
+    // times, then no joint solution). Shirts keep the layout their benchmark scenes were made with.
+    let middle = match (spec.cut, fold_at) {
+        (Cut::Shirt, _) | (_, None) => spec.length / 2.0,
+        (_, Some(f)) => (f + spec.length) / 2.0,
+    };
     let start = mesh
         .vertices
         .iter()
@@ -88,8 +96,7 @@ fn place(spec: &GarmentSpec, pose: &Isometry3<f64>, fold_at: Option<f64>) -> Res
                     p.z = 3.0 * LAYER_GAP + (LAYER_GAP - p.z) + 0.004;
                 }
             }
-            // The garment's own origin is the middle of its outline.
-            p.y -= spec.length / 2.0;
+            p.y -= middle;
             let q = pose * Point3::from(p);
             [q.x, q.y, q.z]
         })
@@ -98,21 +105,25 @@ fn place(spec: &GarmentSpec, pose: &Isometry3<f64>, fold_at: Option<f64>) -> Res
 }
 
 impl Scenario {
-    /// A scenario from its name, a seed and the garment catalogue: `fd` takes `garment` (or
-    /// TS), `crN` draws N garments from the catalogue's shirts with the seed.
+    /// A scenario from its name, a seed and the garment catalogue. `garment` is one catalogue
+    /// name or a comma-separated pool of them (`TS,trousers`: a mixed pile): with one garment,
+    /// every garment of the scene is that one; with a pool, each is drawn from it with the seed.
+    /// Without, `fd` is TS and `crN` draws N garments from the catalogue's shirts.
     pub fn named(name: &str, seed: u64, garment: Option<&str>) -> Result<Self, SimError> {
         let kind = Kind::parse(name)?;
-        let shirts: Vec<GarmentSpec> =
-            crate::garment::catalogue().into_iter().filter(|g| g.cut == crate::garment::Cut::Shirt).collect();
         let pick = |name: &str| {
-            crate::garment::by_name(name)
-                .ok_or_else(|| SimError::Command(format!("no garment `{name}` in the catalogue")))
+            crate::garment::by_name(name.trim())
+                .ok_or_else(|| SimError::Command(format!("no garment `{}` in the catalogue", name.trim())))
+        };
+        let pool: Vec<GarmentSpec> = match garment {
+            Some(names) => names.split(',').map(pick).collect::<Result<_, _>>()?,
+            None => crate::garment::catalogue().into_iter().filter(|g| g.cut == Cut::Shirt).collect(),
         };
         let mut rng = Rng::new(seed ^ 0x5CE7E);
         let garments = match (kind, garment) {
-            (_, Some(g)) => vec![pick(g)?; kind.garment_count()],
+            _ if pool.len() == 1 => vec![pool[0].clone(); kind.garment_count()],
             (Kind::Folded, None) => vec![pick("TS")?],
-            (Kind::Crumpled(n), None) => (0..n).map(|_| shirts[rng.below(shirts.len())].clone()).collect(),
+            _ => (0..kind.garment_count()).map(|_| pool[rng.below(pool.len())].clone()).collect(),
         };
         Ok(Self { kind, seed, garments })
     }
@@ -253,4 +264,41 @@ fn landed(cell: &SimCell, g: usize, landing: &Landing) -> bool {
     let on_table =
         (x - table.centre[0]).abs() <= table.size[0] / 2.0 && (y - table.centre[1]).abs() <= table.size[1] / 2.0;
     on_table && landing.in_reach(x, y)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn names(s: &Scenario) -> Vec<&str> {
+        s.garments.iter().map(|g| g.name.as_str()).collect()
+    }
+
+    #[test]
+    fn a_pool_of_garments_makes_mixed_piles_drawn_from_the_seed() {
+        let mut mixed = 0;
+        for seed in 1..=20 {
+            let s = Scenario::named("cr3", seed, Some("TS, trousers")).unwrap();
+            let n = names(&s);
+            assert!(n.iter().all(|g| ["TS", "trousers"].contains(g)), "seed {seed}: {n:?}");
+            mixed += usize::from(n.contains(&"TS") && n.contains(&"trousers"));
+            assert_eq!(s, Scenario::named("cr3", seed, Some("TS,trousers")).unwrap(), "seed {seed} draws again");
+        }
+        assert!(mixed >= 10, "only {mixed} of 20 piles hold both garments");
+        // A folded scene draws its one garment from the pool.
+        let folded: Vec<String> = (1..=10)
+            .map(|seed| names(&Scenario::named("fd", seed, Some("skirt,shorts")).unwrap())[0].to_string())
+            .collect();
+        assert!(folded.contains(&"skirt".into()) && folded.contains(&"shorts".into()), "{folded:?}");
+    }
+
+    #[test]
+    fn one_garment_fills_the_scene_and_no_garment_means_the_shirts() {
+        assert_eq!(names(&Scenario::named("cr2", 5, Some("trousers")).unwrap()), ["trousers", "trousers"]);
+        assert_eq!(names(&Scenario::named("fd", 5, None).unwrap()), ["TS"]);
+        let shirts = Scenario::named("cr4", 5, None).unwrap();
+        assert!(shirts.garments.iter().all(|g| g.cut == Cut::Shirt));
+        let err = Scenario::named("cr2", 5, Some("TS,kilt")).unwrap_err().to_string();
+        assert!(err.contains("no garment `kilt`"), "{err}");
+    }
 }

@@ -79,6 +79,11 @@ enum What {
         /// Scenarios.
         #[arg(long, value_delimiter = ',', default_value = "fd,cr1,cr2,cr3,cr4")]
         scenarios: Vec<String>,
+        /// The garments the scenes are made of: one catalogue garment, or a comma-separated pool
+        /// each garment of a scene is drawn from (e.g. trousers,shorts,skirt for the waistband;
+        /// TS,trousers for mixed piles). Default: TS folded, the paper's shirts crumpled.
+        #[arg(long)]
+        garments: Option<String>,
         /// Scenes per scenario (seeds first-seed, first-seed + 1, ...).
         #[arg(long, default_value_t = 5)]
         scenes: u64,
@@ -338,6 +343,7 @@ pub fn run(args: &EvalArgs) -> ExitCode {
             layout,
             profile,
             scenarios,
+            garments,
             scenes,
             first_seed,
             strategies,
@@ -362,6 +368,7 @@ pub fn run(args: &EvalArgs) -> ExitCode {
                 layout: layout.clone(),
                 profile: profile.clone(),
                 scenarios: scenarios.clone(),
+                garments: garments.clone(),
                 seeds: (*first_seed..first_seed.saturating_add(*scenes)).collect(),
                 methods: strategies.clone(),
                 point_model: point_model.clone(),

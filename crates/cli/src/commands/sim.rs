@@ -43,7 +43,8 @@ struct SceneChoice {
     /// The scene's seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// One catalogue garment for every garment of the scene.
+    /// One catalogue garment for every garment of the scene, or a comma-separated pool each
+    /// garment is drawn from (`TS,trousers`: a mixed pile).
     #[arg(long)]
     garment: Option<String>,
 }
@@ -63,7 +64,8 @@ enum SimCommand {
         /// Override the scene's seed.
         #[arg(long)]
         seed: Option<u64>,
-        /// Override the garment (TS, S1 ... D2, trousers).
+        /// Override the garment (TS, S1 ... D2; trousers, shorts, skirt), or a comma-separated
+        /// pool each garment of the scene is drawn from (`TS,trousers`: a mixed pile)
         #[arg(long)]
         garment: Option<String>,
         /// A region profile for every node that reads one, instead of the file's (e.g.

@@ -38,7 +38,7 @@ impl Node for ClustererNode {
     }
 
     fn check(args: &ClustererArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
-        Ok(vec![args.profile.check(ctx)?])
+        args.profile.check(ctx)
     }
 }
 

@@ -44,7 +44,7 @@ impl Node for PoseNode {
     }
 
     fn check(args: &PoseArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
-        Ok(vec![args.profile.check(ctx)?, args.camera.check(ctx)?])
+        Ok([args.profile.check(ctx)?, vec![args.camera.check(ctx)?]].concat())
     }
 }
 

@@ -70,7 +70,7 @@ impl Node for PredictedPointNode {
         if !model.is_file() {
             eyre::bail!("--point-model {}: no such file", model.display());
         }
-        Ok(vec![model, args.profile.check(ctx)?, args.camera.check(ctx)?])
+        Ok([vec![model], args.profile.check(ctx)?, vec![args.camera.check(ctx)?]].concat())
     }
 }
 

@@ -3,16 +3,21 @@
 //! Variants, chosen by the region profile ([`RegionSegmenter`]): `mask-files` reads the frame's
 //! precomputed mask (`<dir>/<frame_id>.png`) on each `depth`; `hsv` thresholds the RGB `image` by
 //! the profile's tag colour; `onnx` runs the learned U-Net on each `depth`.
+//!
+//! Given several profiles (`GARMENTFLOW_PROFILE=a.yaml,b.yaml`, all segmenting the same image),
+//! it segments every frame for each region and sends the mask of the region it finds most pixels
+//! of, naming that profile in the mask's `region_profile`; the stages downstream switch to the
+//! region each frame names (`runtime::RegionFollower`). A mixed pile is taken region by region.
 
 use std::path::PathBuf;
 
-use garmentflow_config::RegionProfile;
-use dora_node_api::{DoraArray, MetadataParameters};
+use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_config::segmenter::{RegionSegmenter, SegmenterInput};
+use garmentflow_config::RegionProfile;
 
 use crate::args::ProfileArg;
 use crate::message::{self, bytes, frame_id, mask_metadata, send_mask, string, ENCODING};
-use crate::runtime::{BuildContext, Launch, Node, Outbox, Port, Stage};
+use crate::runtime::{BuildContext, Launch, Node, Outbox, Port, Stage, REGION_PROFILE};
 
 /// The node's declaration.
 pub struct SegmenterNode;
@@ -26,31 +31,86 @@ pub struct SegmenterArgs {
 
 impl Node for SegmenterNode {
     const NAME: &'static str = "segmenter";
-    const ABOUT: &'static str = "The region mask of each frame, by the profile's segmenter (mask files, HSV or the U-Net).";
+    const ABOUT: &'static str = "The region mask of each frame, by the profile's segmenter (mask files, HSV or the U-Net); with several profiles, the region found most of.";
     const INPUTS: &'static [Port] = &[
         Port { name: "image", payload: "UInt8 W×H×3", about: "RGB (the hsv variant)" },
         Port { name: "depth", payload: "UInt16 W×H", about: "depth (the mask-files and onnx variants)" },
     ];
-    const OUTPUTS: &'static [Port] =
-        &[Port { name: "mask", payload: "UInt8 W×H", about: "the region, 0 / 255, `encoding: mono8`" }];
+    const OUTPUTS: &'static [Port] = &[Port {
+        name: "mask",
+        payload: "UInt8 W×H",
+        about: "the region, 0 / 255, `encoding: mono8`; `region_profile`: the profile chosen (several profiles)",
+    }];
     type Args = SegmenterArgs;
 
     fn build(args: SegmenterArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
-        let segmenter = RegionSegmenter::open(&args.profile.load(ctx)?, None)?;
-        Ok(Launch::Stage(Box::new(SegmenterStage { segmenter })))
+        let profiles = args.profile.load_all(ctx)?;
+        // Before any model is opened.
+        one_input(profiles.iter().map(|(p, profile)| (p.as_path(), SegmenterInput::of(&profile.segmenter))))?;
+        let mut regions = Vec::new();
+        for (path, profile) in profiles {
+            regions.push(Region { path, name: profile.region.clone(), segmenter: RegionSegmenter::open(&profile, None)? });
+        }
+        Ok(Launch::Stage(Box::new(SegmenterStage::choosing(regions)?)))
     }
 
     fn check(args: &SegmenterArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
         // The profile checks that its model and sidecar exist; opening them needs ONNX Runtime.
-        Ok(vec![args.profile.check(ctx)?])
+        let profiles = args.profile.load_all(ctx)?;
+        one_input(profiles.iter().map(|(p, profile)| (p.as_path(), SegmenterInput::of(&profile.segmenter))))?;
+        Ok(profiles.into_iter().map(|(p, _)| p).collect())
     }
 }
 
-/// The segmenter as a stage: it answers the input its variant reads and ignores the other (a
-/// dataflow wires both, so that a profile can switch the variant).
-pub struct SegmenterStage {
-    /// The opened segmenter.
+/// One region the segmenter looks for: its profile's file and name, and its opened segmenter.
+pub struct Region {
+    /// The profile's file, as the dataflow names it (what the masks' `region_profile` says).
+    pub path: PathBuf,
+    /// The profile's `region`.
+    pub name: String,
+    /// Its segmenter.
     pub segmenter: RegionSegmenter,
+}
+
+/// The one image a set of segmenters reads, or an error naming two that read different ones: a
+/// choice between regions compares masks of the same frame.
+fn one_input<'a>(mut inputs: impl Iterator<Item = (&'a std::path::Path, SegmenterInput)>) -> eyre::Result<SegmenterInput> {
+    let Some((first, input)) = inputs.next() else { eyre::bail!("no region profile") };
+    for (other, its) in inputs {
+        if its != input {
+            eyre::bail!(
+                "{} segments {} and {} {}: a choice between regions needs segmenters of the same image",
+                first.display(),
+                input.image(),
+                other.display(),
+                its.image()
+            );
+        }
+    }
+    Ok(input)
+}
+
+/// The segmenter as a stage: it answers the input its variant reads and ignores the other (a
+/// dataflow wires both, so that a profile can switch the variant). With several regions it
+/// segments each frame for every one, sends the mask of the region it found most pixels of (the
+/// first region's, when it finds none) and names that region's profile in the mask's metadata.
+pub struct SegmenterStage {
+    regions: Vec<Region>,
+    /// The region chosen for the last frame (logged when it changes).
+    chosen: Option<usize>,
+}
+
+impl SegmenterStage {
+    /// A stage with one segmenter.
+    pub fn new(segmenter: RegionSegmenter) -> Self {
+        Self { regions: vec![Region { path: PathBuf::new(), name: String::new(), segmenter }], chosen: None }
+    }
+
+    /// A stage choosing among `regions` (all reading the same image).
+    pub fn choosing(regions: Vec<Region>) -> eyre::Result<Self> {
+        one_input(regions.iter().map(|r| (r.path.as_path(), r.segmenter.input())))?;
+        Ok(Self { regions, chosen: None })
+    }
 }
 
 impl Stage for SegmenterStage {
@@ -60,16 +120,22 @@ impl Stage for SegmenterStage {
     }
 
     fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
-        // The new variant and its model are opened before the old are let go.
-        self.segmenter = RegionSegmenter::open(profile, None)?;
+        // The new variant and its model are opened before the old are let go; an operator's
+        // profile ends a choice between regions.
+        *self = Self::new(RegionSegmenter::open(profile, None)?);
         Ok(true)
     }
 
     fn on_input(&mut self, id: &str, meta: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
-        let mask = match (self.segmenter.input(), id) {
+        let input = self.regions[0].segmenter.input();
+        let mut masks = Vec::with_capacity(self.regions.len());
+        match (input, id) {
             (SegmenterInput::Depth, "depth") => {
                 let depth = message::read_depth(meta, data)?;
-                self.segmenter.segment_depth(&frame_id(meta)?, &depth)?
+                let frame = frame_id(meta)?;
+                for r in &mut self.regions {
+                    masks.push(r.segmenter.segment_depth(&frame, &depth)?);
+                }
             }
             (SegmenterInput::Rgb, "image") => {
                 match string(meta, ENCODING).as_deref() {
@@ -77,11 +143,31 @@ impl Stage for SegmenterStage {
                     other => eyre::bail!("the hsv segmenter needs rgb8 images, got {other:?}"),
                 }
                 let (w, h) = message::size(meta)?;
-                self.segmenter.segment_rgb(bytes(data, "image")?, w, h)?
+                let rgb = bytes(data, "image")?;
+                for r in &mut self.regions {
+                    masks.push(r.segmenter.segment_rgb(rgb, w, h)?);
+                }
             }
             _ => return Ok(()),
+        }
+        let mut metadata = mask_metadata(&masks[0], meta);
+        let pick = if self.regions.len() > 1 {
+            let found: Vec<usize> = masks.iter().map(|m| m.data.iter().filter(|&&b| b != 0).count()).collect();
+            // The most pixels wins; ties (none found anywhere) go to the first region.
+            let pick = (0..found.len()).fold(0, |best, k| if found[k] > found[best] { k } else { best });
+            if self.chosen != Some(pick) {
+                let counts: Vec<String> =
+                    self.regions.iter().zip(&found).map(|(r, n)| format!("{} {n} px", r.name)).collect();
+                eprintln!("segmenter: frame {}: region {} ({})", frame_id(meta)?, self.regions[pick].name, counts.join(", "));
+            }
+            let path = self.regions[pick].path.display().to_string();
+            metadata.insert(REGION_PROFILE.into(), Parameter::String(path));
+            pick
+        } else {
+            0
         };
-        send_mask(out, "mask", mask_metadata(&mask, meta), &mask);
+        self.chosen = Some(pick);
+        send_mask(out, "mask", metadata, &masks[pick]);
         Ok(())
     }
 }

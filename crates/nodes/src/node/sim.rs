@@ -53,7 +53,8 @@ pub struct SimArgs {
     /// The scene's seed.
     #[arg(long, env = "GARMENTFLOW_SEED", default_value_t = 1)]
     seed: u64,
-    /// One catalogue garment (TS, S1 ... D2, trousers) for every garment of the scene.
+    /// One catalogue garment (TS, S1 ... D2; trousers, shorts, skirt) for every garment of the
+    /// scene, or a comma-separated pool each garment is drawn from (`TS,trousers`: a mixed pile).
     #[arg(long, env = "GARMENTFLOW_GARMENT")]
     garment: Option<String>,
     /// Simulated milliseconds per tick.
@@ -317,14 +318,20 @@ impl SimStage {
             let (m, p) = garment_message(&self.garments(), self.cell.time());
             out.send("garment", m, p);
         }
+        // Which garment, by its catalogue name: in a mixed pile the log says which was taken.
+        let name = |k: usize| self.cell.garments()[k].placed.spec.name.clone();
         let line = match (g.held_vertices, hung) {
-            (_, true) => "a garment hangs on the peg".to_string(),
+            (_, true) => {
+                let on_peg: Vec<String> = (0..hangs.len()).filter(|&k| hangs[k].success).map(name).collect();
+                format!("a garment hangs on the peg ({})", on_peg.join(", "))
+            }
             (0, false) if on_rod > 0 => format!("nothing held; {on_rod} vertices on the rod, not resting yet"),
             (0, false) => "nothing held".to_string(),
             (n, false) => format!(
-                "holding {n} vertices{}{}",
+                "holding {n} vertices{}{} ({})",
                 if g.on_region { " on the region" } else { " off the region" },
-                if g.success { ", lifted: grasp succeeded" } else { "" }
+                if g.success { ", lifted: grasp succeeded" } else { "" },
+                g.garment.map(name).unwrap_or_default()
             ),
         };
         if self.trace && self.frames.is_multiple_of(15) {

@@ -11,7 +11,7 @@ use garmentflow_types::CameraModel;
 use crate::args::{CameraArg, ProfileArg};
 use crate::join::{FrameJoin, Received};
 use crate::message::{self, frame_id, frame_metadata, no_grasp, CloudMessage};
-use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage};
+use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage, REGION_PROFILE};
 
 /// The node's declaration.
 pub struct SurfaceVariationNode;
@@ -54,7 +54,7 @@ impl Node for SurfaceVariationNode {
     }
 
     fn check(args: &SurfaceVariationArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
-        Ok(vec![args.profile.check(ctx)?, args.camera.check(ctx)?])
+        Ok([args.profile.check(ctx)?, vec![args.camera.check(ctx)?]].concat())
     }
 }
 
@@ -89,11 +89,16 @@ impl Stage for SurfaceVariation {
             return Ok(());
         };
         let (depth, region, centre) = (&parts[0], &parts[1], &parts[2]);
+        // The outputs describe the depth frame, of the region the mask was segmented for.
+        let mut upstream = depth.metadata.clone();
+        if let Some(r) = region.metadata.get(REGION_PROFILE) {
+            upstream.insert(REGION_PROFILE.into(), r.clone());
+        }
         if let Some(reason) = no_grasp(&region.metadata).or_else(|| no_grasp(&centre.metadata)) {
-            out.send_no_grasp("grasp_region", &depth.metadata, &reason, Payload::F64(Vec::new()));
+            out.send_no_grasp("grasp_region", &upstream, &reason, Payload::F64(Vec::new()));
             return Ok(());
         }
-        let depth_image = message::read_camera_depth(&depth.metadata, &depth.data, &self.camera)?;
+        let depth_image = message::read_camera_depth(&upstream, &depth.data, &self.camera)?;
         let region_mask = message::read_mask(&region.metadata, &region.data)?;
         let c = message::read_centre(&centre.data)?;
         if (region_mask.width, region_mask.height) != (depth_image.width, depth_image.height)
@@ -104,7 +109,7 @@ impl Stage for SurfaceVariation {
         }
         match CloudStage::compute(&depth_image, &self.camera, &region_mask, c, &self.params) {
             Err(reason) => {
-                out.send_no_grasp("grasp_region", &depth.metadata, &reason.to_string(), Payload::F64(Vec::new()))
+                out.send_no_grasp("grasp_region", &upstream, &reason.to_string(), Payload::F64(Vec::new()))
             }
             Ok(cloud) => {
                 let chosen = cloud.choose(self.strategy, &self.params);
@@ -115,7 +120,7 @@ impl Stage for SurfaceVariation {
                     let p = cloud.points[i as usize];
                     values.extend([p.x, p.y, p.z]);
                 }
-                let mut m = frame_metadata(&depth.metadata);
+                let mut m = frame_metadata(&upstream);
                 m.insert("strategy".into(), Parameter::String(self.strategy.name().into()));
                 m.insert("surface_variation".into(), Parameter::Float(chosen.surface_variation));
                 m.insert("cloud_points".into(), Parameter::Integer(cloud.points.len() as i64));
@@ -127,7 +132,7 @@ impl Stage for SurfaceVariation {
                     chosen: chosen.index,
                     neighbourhood_size: self.params.neighbourhood,
                 };
-                let (m, payload) = message::cloud_message(&seen, &depth.metadata);
+                let (m, payload) = message::cloud_message(&seen, &upstream);
                 out.send("cloud", m, payload);
             }
         }
