@@ -225,6 +225,11 @@ fn an_operator_switches_a_shirt_cell_to_the_waistband_and_perception_finds_nothi
     let (code, reply) = cell_in_repo(&["profile", "Cargo.toml"], &name);
     assert_eq!(code, 2, "a file that is no profile is refused: {reply}");
     assert!(reply["message"].as_str().unwrap().contains("cannot switch to"), "{reply}");
+    // Regions to choose between must be segmented from the same image.
+    let mixed = "config/regions/collar.yaml,config/regions/collar-learned.yaml";
+    let (code, reply) = cell_in_repo(&["profile", mixed], &name);
+    assert_eq!(code, 2, "{reply}");
+    assert!(reply["message"].as_str().unwrap().contains("must be segmented from the same image"), "{reply}");
     let (code, reply) = cell_in_repo(&["profile", "config/regions/nowhere.yaml"], &name);
     assert_eq!(code, 1, "a file that does not exist never leaves the asker: {reply}");
     let (code, reply) = cell("status", &name);

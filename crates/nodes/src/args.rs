@@ -8,7 +8,7 @@ use garmentflow_config::hardware::RobotSettings;
 use garmentflow_config::RegionProfile;
 use garmentflow_types::CameraModel;
 
-use crate::runtime::BuildContext;
+use crate::runtime::{split_profiles, BuildContext};
 
 /// The region profile, or several: the cell then chooses the region per frame.
 #[derive(clap::Args, Debug, Clone)]
@@ -46,11 +46,6 @@ impl ProfileArg {
     pub fn check(&self, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
         Ok(self.load_all(ctx)?.into_iter().map(|(p, _)| p).collect())
     }
-}
-
-/// The profiles of a comma-separated list, blanks around the names dropped.
-pub fn split_profiles(list: &std::path::Path) -> Vec<PathBuf> {
-    list.to_string_lossy().split(',').map(str::trim).filter(|p| !p.is_empty()).map(PathBuf::from).collect()
 }
 
 /// The camera model.

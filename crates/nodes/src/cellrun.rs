@@ -165,7 +165,7 @@ fn override_env(node: &mut NodeSpec, key: &str, value: String, file: &str) -> ey
 /// dataflow's folder).
 fn override_profile(flow: &mut Dataflow, profile: &std::path::Path, file: &str) -> eyre::Result<()> {
     let mut absolute = Vec::new();
-    for one in crate::args::split_profiles(profile) {
+    for one in crate::runtime::split_profiles(profile) {
         let path = std::path::absolute(&one).map_err(|e| eyre::eyre!("{}: {e}", one.display()))?;
         if !path.is_file() {
             eyre::bail!("{}: no such region profile", one.display());
@@ -296,6 +296,7 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
                         let _ = apply_profile(id, stage, &path);
                     }
                 }
+                cell.forget_regions();
             }
         }
         let end = match run.ended_at {

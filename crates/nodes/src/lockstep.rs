@@ -100,6 +100,12 @@ impl Lockstep {
         self.ids.iter().map(String::as_str).zip(self.stages.iter_mut().map(|s| s.as_deref_mut()))
     }
 
+    /// Forgets which region each stage follows: an operator's order has just set their
+    /// profiles (see [`RegionFollower::forget`]).
+    pub fn forget_regions(&mut self) {
+        self.regions.iter_mut().for_each(RegionFollower::forget);
+    }
+
     /// The simulated time.
     pub fn now(&self) -> Duration {
         Duration::from_millis(self.now_ms)

@@ -42,6 +42,16 @@ pub trait Stage {
         Ok(false)
     }
 
+    /// Takes several region profiles to choose between (`garmentflow cell profile a.yaml,b.yaml`):
+    /// the segmenter chooses per frame; every other stage starts on the first and follows the
+    /// region each frame names (see [`RegionFollower`]).
+    fn switch_profiles(&mut self, profiles: &[(PathBuf, RegionProfile)]) -> eyre::Result<bool> {
+        match profiles.first() {
+            Some((_, first)) => self.switch_profile(first),
+            None => eyre::bail!("no region profile"),
+        }
+    }
+
     /// The image inputs (UInt8 or UInt16, `width` × `height` in their metadata) whose latest
     /// frame the node shows on its cell's taps, for a viewer to read in place
     /// (`garmentflow cell tap`); none by default.
@@ -155,10 +165,18 @@ impl ReportWindow {
 /// commands and status, sent just before the order) before it stops and exits.
 pub const END_DRAIN: Duration = Duration::from_millis(300);
 
-/// Carries out an order to switch to the profile at `path` on `stage`, logging what it did as
-/// `node`; the error when the stage cannot use it (it keeps the profile it had), with its cause.
+/// Carries out an order to switch to the profile at `path` (or the comma-separated profiles) on
+/// `stage`, logging what it did as `node`; the error when the stage cannot use it (it keeps the
+/// profile it had), with its cause.
 pub fn apply_profile(node: &str, stage: &mut dyn Stage, path: &Path) -> eyre::Result<()> {
-    let switched = RegionProfile::from_file(path).map_err(eyre::Report::from).and_then(|p| stage.switch_profile(&p));
+    let read = split_profiles(path)
+        .into_iter()
+        .map(|p| RegionProfile::from_file(&p).map(|profile| (p, profile)))
+        .collect::<Result<Vec<_>, _>>();
+    let switched = read.map_err(eyre::Report::from).and_then(|all| match &all[..] {
+        [(_, one)] => stage.switch_profile(one),
+        _ => stage.switch_profiles(&all),
+    });
     match switched {
         Ok(true) => {
             eprintln!("{node}: region profile now {}", path.display());
@@ -171,6 +189,12 @@ pub fn apply_profile(node: &str, stage: &mut dyn Stage, path: &Path) -> eyre::Re
             Err(e)
         }
     }
+}
+
+/// The profiles of a comma-separated list (`GARMENTFLOW_PROFILE`, an operator's switch), blanks
+/// around the names dropped.
+pub fn split_profiles(list: &Path) -> Vec<PathBuf> {
+    list.to_string_lossy().split(',').map(str::trim).filter(|p| !p.is_empty()).map(PathBuf::from).collect()
 }
 
 /// Metadata key of the region profile a frame was segmented for (String, the profile's file as
@@ -189,6 +213,12 @@ pub struct RegionFollower {
 }
 
 impl RegionFollower {
+    /// Forgets which region the stage follows (an operator's order just set its profile), so
+    /// that the next frame naming one switches it.
+    pub fn forget(&mut self) {
+        self.current = None;
+    }
+
     /// Switches `stage` to the profile `metadata` names, if that is not the one it follows; the
     /// error when the profile cannot be read or used (the stage keeps the one it had, and the
     /// next frame of that region tries again).
@@ -628,7 +658,8 @@ pub fn run_stage(
         for order in plane.as_mut().map(|o| o.poll()).unwrap_or_default() {
             match order {
                 CellOrder::SwitchProfile(path) => {
-                    profile_error = apply_profile(&id, stage.as_mut(), &path).err().map(|e| format!("{e:#}"))
+                    profile_error = apply_profile(&id, stage.as_mut(), &path).err().map(|e| format!("{e:#}"));
+                    region.forget();
                 }
                 CellOrder::End => {
                     ending.get_or_insert_with(|| std::time::Instant::now() + END_DRAIN);

@@ -40,8 +40,10 @@ enum CellAction {
     Retry,
     /// Switch the region profile: the segmenter, clusterer, surface-variation and pose nodes use
     /// it from their next frame on, without a restart (a grasp already found is dropped).
+    /// Several, comma-separated: the cell chooses the region per frame.
     Profile {
-        /// The profile (config/regions/<region>.yaml), relative to this directory.
+        /// The profile (config/regions/<region>.yaml), relative to this directory, or profiles
+        /// separated by commas.
         file: std::path::PathBuf,
     },
     /// The behaviour tree the cell runs, one node per line, its running leaves marked `>`.
@@ -82,14 +84,20 @@ pub fn run(args: &CellArgs) -> ExitCode {
         CellAction::Stop => Request::Stop,
         CellAction::Retry => Request::Retry,
         CellAction::Tree => Request::Tree,
-        // The cell reads the file where it runs: send it the absolute path.
-        CellAction::Profile { file } => match std::fs::canonicalize(file) {
-            Ok(path) => Request::Profile { path: path.display().to_string() },
-            Err(e) => {
-                eprintln!("error: {}: {e}", file.display());
-                return ExitCode::from(1);
+        // The cell reads the files where it runs: send it the absolute paths.
+        CellAction::Profile { file } => {
+            let mut paths = Vec::new();
+            for one in garmentflow_nodes::runtime::split_profiles(file) {
+                match std::fs::canonicalize(&one) {
+                    Ok(path) => paths.push(path.display().to_string()),
+                    Err(e) => {
+                        eprintln!("error: {}: {e}", one.display());
+                        return ExitCode::from(1);
+                    }
+                }
             }
-        },
+            Request::Profile { path: paths.join(",") }
+        }
     };
     let reply = ControlClient::connect(&args.cell)
         .and_then(|client| client.request(request.clone(), Duration::from_millis(args.timeout_ms)));

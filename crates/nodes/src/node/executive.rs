@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use dora_node_api::{DoraArray, MetadataParameters};
+use garmentflow_config::segmenter::SegmenterInput;
 use garmentflow_config::RegionProfile;
 use garmentflow_executive::{Executive, ExecutiveConfig, Perception, Phase};
 
@@ -223,13 +224,32 @@ impl ExecutiveStage {
     }
 }
 
-/// Checks a profile an operator asks for: an absolute path to a profile that reads and checks.
+/// Checks a profile an operator asks for (or comma-separated profiles to choose between): each
+/// an absolute path to a profile that reads and checks.
 fn check_profile(path: &str) -> Result<(), String> {
-    let file = std::path::Path::new(path);
-    if !file.is_absolute() {
-        return Err(format!("`{path}` is not an absolute path (the cell's folder is not the asker's)"));
+    let files = crate::runtime::split_profiles(std::path::Path::new(path));
+    if files.is_empty() {
+        return Err("no region profile named".into());
     }
-    RegionProfile::from_file(file).map(|_| ()).map_err(|e| format!("cannot switch to {path}: {e}"))
+    let mut images = Vec::new();
+    for file in files {
+        if !file.is_absolute() {
+            return Err(format!("`{}` is not an absolute path (the cell's folder is not the asker's)", file.display()));
+        }
+        let profile = RegionProfile::from_file(&file).map_err(|e| format!("cannot switch to {}: {e}", file.display()))?;
+        images.push((file, SegmenterInput::of(&profile.segmenter)));
+    }
+    // A choice between regions compares masks of one image.
+    match images.iter().find(|(_, image)| *image != images[0].1) {
+        Some((other, image)) => Err(format!(
+            "cannot choose between {} ({}) and {} ({}): the regions must be segmented from the same image",
+            images[0].0.display(),
+            images[0].1.image(),
+            other.display(),
+            image.image()
+        )),
+        None => Ok(()),
+    }
 }
 
 /// The executive's status as the control plane reports it (the cell's name is the server's).

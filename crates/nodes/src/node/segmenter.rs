@@ -47,11 +47,9 @@ impl Node for SegmenterNode {
         let profiles = args.profile.load_all(ctx)?;
         // Before any model is opened.
         one_input(profiles.iter().map(|(p, profile)| (p.as_path(), SegmenterInput::of(&profile.segmenter))))?;
-        let mut regions = Vec::new();
-        for (path, profile) in profiles {
-            regions.push(Region { path, name: profile.region.clone(), segmenter: RegionSegmenter::open(&profile, None)? });
-        }
-        Ok(Launch::Stage(Box::new(SegmenterStage::choosing(regions)?)))
+        let mut stage = SegmenterStage { regions: Vec::new(), chosen: None };
+        stage.switch_profiles(&profiles)?;
+        Ok(Launch::Stage(Box::new(stage)))
     }
 
     fn check(args: &SegmenterArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
@@ -121,8 +119,19 @@ impl Stage for SegmenterStage {
 
     fn switch_profile(&mut self, profile: &RegionProfile) -> eyre::Result<bool> {
         // The new variant and its model are opened before the old are let go; an operator's
-        // profile ends a choice between regions.
+        // one profile ends a choice between regions.
         *self = Self::new(RegionSegmenter::open(profile, None)?);
+        Ok(true)
+    }
+
+    fn switch_profiles(&mut self, profiles: &[(PathBuf, RegionProfile)]) -> eyre::Result<bool> {
+        one_input(profiles.iter().map(|(p, profile)| (p.as_path(), SegmenterInput::of(&profile.segmenter))))?;
+        let mut regions = Vec::new();
+        for (path, profile) in profiles {
+            let segmenter = RegionSegmenter::open(profile, None)?;
+            regions.push(Region { path: path.clone(), name: profile.region.clone(), segmenter });
+        }
+        *self = Self::choosing(regions)?;
         Ok(true)
     }
 
