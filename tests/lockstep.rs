@@ -243,17 +243,33 @@ fn trousers_are_grasped_by_the_waistband_and_hung_by_it_and_the_waistband_is_not
 }
 
 #[test]
-fn a_mixed_pile_is_segmented_region_by_region() {
+fn a_mixed_pile_is_cleared_region_by_region_in_successive_tasks() {
     // A shirt and a pair of trousers dropped together; the segmenter looks for collars and
     // waistbands in every frame and sends the region it finds most of, each frame naming its
     // profile so that the clusterer, surface variation and pose use that region's parameters.
+    // Two tasks in a row: after the first hangs a garment, the operator takes it off the peg and
+    // the tree starts again on what is left.
     let profiles = "config/regions/collar.yaml,config/regions/waistband.yaml";
     let args = ["sim", "run", "--without", "viz", "--garment", "TS,trousers", "--scenario", "cr2", "--seed", "1"];
-    let out = garmentflow_in(&repo(), &args).args(["--profile", profiles]).output().unwrap();
+    let out = garmentflow_in(&repo(), &args).args(["--profile", profiles, "--tasks", "2"]).output().unwrap();
     let (stdout, err) = text(&out);
     assert!(out.status.success(), "{err}");
     assert!(err.contains("scene cr2 (seed 1) with trousers, TS"), "{err}");
     assert!(err.contains("segmenter: frame sim000000: region collar (collar 4101 px, waistband 3342 px)"), "{err}");
     assert!(err.contains("region waistband (collar"), "the waistband was never chosen\n{err}");
-    assert!(stdout.starts_with("hangs on the peg (tree succeeded"), "{stdout}");
+    // The first task hangs the trousers by the waistband; they are taken off the peg.
+    let (first, second) = err.split_once("executive: a new task").expect("a second task");
+    assert!(
+        first.contains("lifted: grasp succeeded (trousers)") && first.contains("hangs on the peg (trousers)"),
+        "{first}"
+    );
+    assert!(first.contains("the operator takes trousers off the peg"), "{first}");
+    // The second takes the shirt by its collar and hangs it; it slides off the rod, and the tree,
+    // which looks, says so.
+    assert!(second.contains("on the region, lifted: grasp succeeded (TS)"), "{second}");
+    assert!(second.contains("a garment hangs on the peg (TS)"), "{second}");
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert!(lines[0].starts_with("task 1: hangs on the peg (tree succeeded"), "{stdout}");
+    assert!(lines[1].starts_with("task 2: grasped, not on the peg at the end (tree failed"), "{stdout}");
+    assert!(lines[1].contains("GiveUp: not found after falling"), "{stdout}");
 }

@@ -130,6 +130,7 @@ impl HangingEval {
                     last_frames: None,
                     cell: None,
                     tree_log: None,
+                    tasks: 1,
                     force: false,
                 };
                 let run =

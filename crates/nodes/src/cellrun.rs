@@ -47,6 +47,10 @@ pub struct CellPlan {
     /// Write the tree's transitions to this BT.CPP SQLite log (and its `.btlog`); without it the
     /// run writes none, whatever the dataflow's executive sets (runs side by side would share it).
     pub tree_log: Option<PathBuf>,
+    /// Tasks to run one after another in the same cell (1: one task). After a task the tree
+    /// ends `succeeded`, the simulated operator takes the garment off the peg and the executive
+    /// starts its tree afresh on what is left; a task that does not succeed is the last.
+    pub tasks: u32,
     /// Replace a transcript, last frames or a visual log already there (refused otherwise,
     /// before the run; the viz node's own `GARMENTFLOW_VIZ_FORCE` is set for it). The tree log
     /// is never replaced: each run appends a session to it.
@@ -187,12 +191,22 @@ fn override_profile(flow: &mut Dataflow, profile: &std::path::Path, file: &str) 
     Ok(())
 }
 
-/// Runs the plan. Errors name the file and node.
+/// Runs the plan's one task (its last, when it has several). Errors name the file and node.
 pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
+    let mut tasks = run_tasks(plan)?;
+    tasks.pop().ok_or_else(|| eyre::eyre!("no task ran"))
+}
+
+/// Runs the plan's tasks in a row, each one's account in order (the last one's `sim_time` is the
+/// run's end; each earlier one's, when its verdict was taken). Errors name the file and node.
+pub fn run_tasks(plan: &CellPlan) -> eyre::Result<Vec<CellRun>> {
     for (what, v) in [("seconds", plan.seconds), ("settle", plan.settle)] {
         if !(v.is_finite() && (0.0..=1e6).contains(&v)) {
             eyre::bail!("--{what} must be between 0 and 1e6 simulated seconds, not {v}");
         }
+    }
+    if !(1..=100).contains(&plan.tasks) {
+        eyre::bail!("--tasks must be between 1 and 100, not {}", plan.tasks);
     }
     let mut flow = Dataflow::from_yaml_file(&plan.dataflow)?;
     let file = plan.dataflow.display().to_string();
@@ -286,6 +300,9 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
         None => None,
     };
     let limit = Duration::from_secs_f64(plan.seconds);
+    // The tasks before the one under way, and when that one started.
+    let mut done: Vec<CellRun> = Vec::new();
+    let mut task_start = Duration::ZERO;
     loop {
         for order in orders.as_mut().map(|o| o.poll()).unwrap_or_default() {
             // An ordered end needs nothing here: the run ends with the halted task.
@@ -300,10 +317,21 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
             }
         }
         let end = match run.ended_at {
-            Some(t) => limit.min(Duration::from_secs_f64(t + plan.settle)),
-            None => limit,
+            Some(t) => (task_start + limit).min(Duration::from_secs_f64(t + plan.settle)),
+            None => task_start + limit,
         };
         if cell.now() >= end {
+            if run.phase == "succeeded" && done.len() + 1 < plan.tasks as usize {
+                run.sim_time = cell.now().as_secs_f64();
+                done.push(std::mem::replace(&mut run, CellRun { phase: "waiting".into(), ..CellRun::default() }));
+                for (id, stage) in cell.stages_mut() {
+                    if let Some(stage) = stage {
+                        stage.new_task().map_err(|e| eyre::eyre!("{file}: node `{id}`: the next task: {e:#}"))?;
+                    }
+                }
+                task_start = cell.now();
+                continue;
+            }
             break;
         }
         cell.step(&mut |s| observe(&mut run, &mut transcript, s))?;
@@ -319,7 +347,8 @@ pub fn run_cell(plan: &CellPlan) -> eyre::Result<CellRun> {
         }
     }
     run.sim_time = cell.now().as_secs_f64();
-    Ok(run)
+    done.push(run);
+    Ok(done)
 }
 
 /// One message of a lockstep run as a JSON line: the simulated time (ms), the sender and output,

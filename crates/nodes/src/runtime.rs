@@ -52,6 +52,13 @@ pub trait Stage {
         }
     }
 
+    /// A new task begins in the same cell (a harness running several in a row, `garmentflow sim
+    /// run --tasks`): the executive starts its tree afresh, the simulated cell's operator takes
+    /// what hangs on the peg off it. Nothing by default.
+    fn new_task(&mut self) -> eyre::Result<()> {
+        Ok(())
+    }
+
     /// The image inputs (UInt8 or UInt16, `width` × `height` in their metadata) whose latest
     /// frame the node shows on its cell's taps, for a viewer to read in place
     /// (`garmentflow cell tap`); none by default.

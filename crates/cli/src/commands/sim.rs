@@ -16,7 +16,7 @@ use garmentflow_types::rng::Rng;
 use garmentflow_types::InputError;
 
 use garmentflow_bench::workers::in_parallel;
-use garmentflow_nodes::cellrun::{run_cell, CellPlan};
+use garmentflow_nodes::cellrun::{run_tasks, CellPlan};
 
 use crate::progress::Progress;
 
@@ -97,6 +97,12 @@ enum SimCommand {
         /// session per run) and its `.btlog` beside it, for Groot2 (none is written otherwise).
         #[arg(long)]
         tree_log: Option<PathBuf>,
+        /// Tasks in a row in the same cell, a pile cleared garment by garment: after a task the
+        /// tree ends `succeeded`, the garment is taken off the peg and the tree starts again on
+        /// what is left (a task that does not succeed is the last); `--seconds` is per task. A
+        /// line per task.
+        #[arg(long, default_value_t = 1)]
+        tasks: u32,
     },
     /// Print the scene's MuJoCo model (MJCF). To look at it in MuJoCo's viewer, from the same
     /// PyPI wheel the cell links (`pip install mujoco==3.17.0`): `mkdir -p out && garmentflow sim
@@ -257,6 +263,7 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
         last_frames,
         cell,
         tree_log,
+        tasks,
     } = &args.command
     {
         let plan = CellPlan {
@@ -272,10 +279,18 @@ fn run_command(args: &SimArgs) -> Result<(), Failure> {
             last_frames: last_frames.clone(),
             cell: cell.clone(),
             tree_log: tree_log.clone(),
+            tasks: *tasks,
             force: args.force,
         };
-        let run = run_cell(&plan).map_err(|e| Failure::Run(format!("{e:#}")))?;
-        println!("{}", run.summary());
+        let runs = run_tasks(&plan).map_err(|e| Failure::Run(format!("{e:#}")))?;
+        match &runs[..] {
+            [run] => println!("{}", run.summary()),
+            _ => {
+                for (k, run) in runs.iter().enumerate() {
+                    println!("task {}: {}", k + 1, run.summary());
+                }
+            }
+        }
         return Ok(());
     }
     let layout = CellLayout::from_yaml_file(&args.layout)?;

@@ -85,6 +85,8 @@ impl Node for ExecutiveNode {
 /// The executive as a stage.
 pub struct ExecutiveStage {
     executive: Executive,
+    /// Its settings, for a new task's tree.
+    config: ExecutiveConfig,
     start: Instant,
     /// The simulated clock of the last tick that carried one (None under dora: wall time counts).
     clock: Option<Duration>,
@@ -102,8 +104,18 @@ pub struct ExecutiveStage {
 impl ExecutiveStage {
     /// Loads `config/executive.yaml` and the tree it names.
     pub fn open(config: &std::path::Path) -> eyre::Result<Self> {
-        let executive = Executive::new(ExecutiveConfig::from_yaml_file(config)?)?;
-        Ok(Self { executive, start: Instant::now(), clock: None, logged: String::new(), control: None, profile: None, tree_log: None })
+        let config = ExecutiveConfig::from_yaml_file(config)?;
+        let executive = Executive::new(config.clone())?;
+        Ok(Self {
+            executive,
+            config,
+            start: Instant::now(),
+            clock: None,
+            logged: String::new(),
+            control: None,
+            profile: None,
+            tree_log: None,
+        })
     }
 
     /// Serves the control plane as `cell`, its orders for the nodes of `dataflow`. A control
@@ -315,5 +327,13 @@ impl Stage for ExecutiveStage {
     fn on_stop(&mut self, out: &mut Outbox) {
         self.executive.halt(self.now());
         self.flush(out);
+    }
+
+    fn new_task(&mut self) -> eyre::Result<()> {
+        // A fresh tree: its first tick starts the task; the devices' next states reach it as
+        // they reached the last one.
+        self.executive = Executive::new(self.config.clone())?;
+        eprintln!("executive: a new task");
+        Ok(())
     }
 }

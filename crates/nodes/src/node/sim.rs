@@ -348,7 +348,26 @@ impl SimStage {
     }
 }
 
+/// Where the simulated operator puts a garment taken off the peg: behind the arm's base, out of
+/// both cameras' view, on the (unbounded) table plane.
+const PUT_AWAY: [f64; 3] = [-3.0, 0.0, 0.0];
+
 impl Stage for SimStage {
+    fn new_task(&mut self) -> eyre::Result<()> {
+        // The operator takes every garment resting on the peg off it, as between tasks at a real
+        // cell; the rest of the pile stays as it lies.
+        let hangs = self.cell.hang_outcomes();
+        for (g, h) in hangs.iter().enumerate().filter(|(_, h)| h.success) {
+            let away: Vec<[f64; 3]> =
+                self.cell.vertices(g).iter().map(|v| [v[0] + PUT_AWAY[0], v[1] + PUT_AWAY[1], v[2] + PUT_AWAY[2]]).collect();
+            self.cell.reposition_garment(g, &away)?;
+            let name = &self.cell.garments()[g].placed.spec.name;
+            eprintln!("sim: t = {:.2} s: the operator takes {name} off the peg ({} vertices on the rod)", self.cell.time(), h.on_rod);
+        }
+        self.logged.clear();
+        Ok(())
+    }
+
     fn on_input(&mut self, id: &str, m: &MetadataParameters, data: &DoraArray, out: &mut Outbox) -> eyre::Result<()> {
         match id {
             "robot_command" => {
