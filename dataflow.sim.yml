@@ -3,7 +3,8 @@
 # the UR5's kinematics and a parallel gripper, laid out by config/sim.yaml) in place of the
 # camera, robot and gripper nodes; tests/dataflows.rs checks that everything else is the same.
 # GARMENTFLOW_SCENARIO picks the scene (fd, cr1 ... cr4), GARMENTFLOW_SEED its seed, and
-# GARMENTFLOW_GARMENT (optional) one catalogue garment (TS, S1 ... D2).
+# GARMENTFLOW_GARMENT (optional) one catalogue garment (TS, S1 ... D2; trousers, shorts, skirt)
+# or a comma-separated pool the scene's garments are drawn from (TS,trousers: a mixed pile).
 nodes:
   - id: sim
     path: target/release/garmentflow
@@ -35,6 +36,9 @@ nodes:
     env: &cell
       # The learned U-Net, trained on this cell's frames, segments the collar from depth alone
       # (models/README.md); config/regions/collar.yaml thresholds the painted collar instead.
+      # Several profiles, comma-separated (config/regions/collar-learned.yaml,config/regions/
+      # waistband-learned.yaml), make the cell choose the region per frame: the segmenter sends
+      # the region it finds most of, and the later stages follow the region each frame names.
       GARMENTFLOW_PROFILE: config/regions/collar-learned.yaml
       GARMENTFLOW_CAMERA: config/camera.yaml
     inputs:

@@ -96,6 +96,12 @@ fn failure_table(out: &mut String, rows: &[(String, Vec<&TrialRecord>)]) {
     out.push('\n');
 }
 
+/// Whether every record is of the paper's garments (a mixed pile's garments `+`-joined): its
+/// figures are for those, and are shown beside ours only then.
+fn of_the_papers_garments(records: &[&TrialRecord]) -> bool {
+    records.iter().all(|r| r.garment.split('+').all(|g| GARMENTS.contains(&g)))
+}
+
 /// Table II from grasping records of one profile.
 fn grasping_section(out: &mut String, profile: &str, records: &[&TrialRecord]) {
     let methods = methods_of(records);
@@ -111,7 +117,8 @@ fn grasping_section(out: &mut String, profile: &str, records: &[&TrialRecord]) {
         let cells: Vec<String> = configs.iter().map(|c| of(Some(c)).cell()).collect();
         let _ = writeln!(out, "| {} | {} | {} |", display_name(m), cells.join(" | "), of(None).cell());
     }
-    for (m, name, paper) in METHODS {
+    let paper_rows = if of_the_papers_garments(records) { METHODS.as_slice() } else { &[] };
+    for &(m, name, paper) in paper_rows {
         let (true, Some(paper)) = (methods.iter().any(|x| x == m), paper) else { continue };
         let cells: Vec<String> = configs
             .iter()
@@ -157,7 +164,11 @@ fn grasping_section(out: &mut String, profile: &str, records: &[&TrialRecord]) {
 
 /// Table III from hanging records of one profile.
 fn hanging_section(out: &mut String, profile: &str, records: &[&TrialRecord]) {
-    let garments: Vec<&str> = GARMENTS.iter().copied().filter(|g| records.iter().any(|r| r.garment == *g)).collect();
+    // The paper's garments in its order, then any others (the waistband's) by name.
+    let mut garments: Vec<&str> =
+        GARMENTS.iter().copied().filter(|g| records.iter().any(|r| r.garment == *g)).collect();
+    let others: BTreeSet<&str> = records.iter().map(|r| r.garment.as_str()).filter(|g| !GARMENTS.contains(g)).collect();
+    garments.extend(others);
     let configs: Vec<&str> =
         ["fd", "cr"].into_iter().filter(|c| records.iter().any(|r| r.configuration == *c)).collect();
     let _ = writeln!(out, "### Perception: `{profile}`\n");
@@ -176,7 +187,8 @@ fn hanging_section(out: &mut String, profile: &str, records: &[&TrialRecord]) {
             .collect();
         let _ = writeln!(out, "| {c} | {} | {} |", cells.join(" | "), of(None).cell());
     }
-    for (c, paper) in PAPER_HANGING {
+    let paper_rows = if of_the_papers_garments(records) { PAPER_HANGING.as_slice() } else { &[] };
+    for &(c, paper) in paper_rows {
         if !configs.contains(&c) {
             continue;
         }
@@ -492,6 +504,22 @@ mod tests {
     }
 
     #[test]
+    fn the_papers_figures_stand_beside_its_own_garments_only() {
+        // A waistband run on trousers: no paper rows, and the garments beyond the paper's listed.
+        let mut records: Vec<TrialRecord> = (1..=2).map(|s| trial("ours", "fd", s, true)).collect();
+        for r in &mut records {
+            r.garment = "trousers".into();
+        }
+        let text = markdown(&records);
+        assert!(text.contains("| Our Method | 100 % (2/2)") && !text.contains("*paper"), "{text}");
+        for r in &mut records {
+            r.benchmark = Benchmark::Hanging;
+        }
+        let text = markdown(&records);
+        assert!(text.contains("| initial config. | trousers | overall |") && !text.contains("*paper"), "{text}");
+    }
+
+    #[test]
     fn charts_are_written_as_png() {
         let dir = std::env::temp_dir().join(format!("gf-charts-{}", std::process::id()));
         let records: Vec<TrialRecord> =
@@ -508,8 +536,8 @@ mod tests {
 const DIFFERENCES: &str = "\
 - The cell is simulated (MuJoCo cloth: a flex of inextensible edges, no thickness; a parallel \
 gripper with two pads), not the paper's UR5 with its gripper and real garments.
-- The collar is painted blue in the simulated garments, so HSV thresholding labels it exactly; the \
-learned U-Net is trained on this cell's own rendered depth (models/README.md), not on the paper's \
+- The collar is painted blue in the simulated garments (a waistband green), so HSV thresholding \
+labels it exactly; the learned U-Net is trained on this cell's own rendered depth (models/README.md), not on the paper's \
 video of human manipulation.
 - The virtual D435i's depth noise follows the sensor's published error model; colour is rendered \
 flat (no lighting, no texture).

@@ -14,6 +14,25 @@ fn repo() -> PathBuf {
     Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or(env!("CARGO_MANIFEST_DIR").into())).join("../..")
 }
 
+/// The model's IoU on a committed frame (its depth and label mask), and how many pixels it marks.
+fn iou(seg: &mut OnnxSegmenter, scene: &str) -> (f64, u32) {
+    let dir = repo().join("tests/data").join(scene);
+    let depth = read_depth_png(&dir.join("depth.png")).unwrap();
+    let label = read_mask_png(&dir.join("mask.png")).unwrap();
+    let mask = seg.segment(&depth).unwrap();
+    assert_eq!((mask.width, mask.height), (640, 480));
+    let (mut tp, mut fp, mut fneg) = (0u32, 0u32, 0u32);
+    for (&p, &l) in mask.data.iter().zip(&label.data) {
+        match (p != 0, l != 0) {
+            (true, true) => tp += 1,
+            (true, false) => fp += 1,
+            (false, true) => fneg += 1,
+            _ => {}
+        }
+    }
+    (tp as f64 / (tp + fp + fneg).max(1) as f64, tp + fp)
+}
+
 #[test]
 fn the_default_model_finds_the_collars_of_simulated_scenes() {
     let mut seg = OnnxSegmenter::open(&repo().join("models/collar-mobilenetv2-240x320.onnx"), 2)
@@ -26,21 +45,7 @@ fn the_default_model_finds_the_collars_of_simulated_scenes() {
     for (scene, least) in
         [("sim-seen-fd", 0.85), ("sim-seen-cr", 0.75), ("sim-unseen-fd", 0.85), ("sim-unseen-cr", 0.8)]
     {
-        let dir = repo().join("tests/data").join(scene);
-        let depth = read_depth_png(&dir.join("depth.png")).unwrap();
-        let label = read_mask_png(&dir.join("mask.png")).unwrap();
-        let mask = seg.segment(&depth).unwrap();
-        assert_eq!((mask.width, mask.height), (640, 480));
-        let (mut tp, mut fp, mut fneg) = (0u32, 0u32, 0u32);
-        for (&p, &l) in mask.data.iter().zip(&label.data) {
-            match (p != 0, l != 0) {
-                (true, true) => tp += 1,
-                (true, false) => fp += 1,
-                (false, true) => fneg += 1,
-                _ => {}
-            }
-        }
-        let iou = tp as f64 / (tp + fp + fneg) as f64;
-        assert!(iou >= least, "{scene}: IoU {iou:.3} below {least} (tp {tp}, fp {fp}, fn {fneg})");
+        let (iou, _) = iou(&mut seg, scene);
+        assert!(iou >= least, "{scene}: IoU {iou:.3} below {least}");
     }
 }
