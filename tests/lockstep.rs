@@ -273,3 +273,16 @@ fn a_mixed_pile_is_cleared_region_by_region_in_successive_tasks() {
     assert!(lines[1].starts_with("task 2: grasped, not on the peg at the end (tree failed"), "{stdout}");
     assert!(lines[1].contains("GiveUp: not found after falling"), "{stdout}");
 }
+
+#[test]
+fn trousers_are_hung_by_the_waistband_that_the_shipped_model_finds_in_depth() {
+    // config/regions/waistband-learned.yaml: the waistband U-Net (models/README.md) sees the depth
+    // image only. Needs ORT_DYLIB_PATH (`./run test`).
+    let args = ["sim", "run", "--without", "viz", "--garment", "trousers", "--scenario", "cr1", "--seed", "1"];
+    let profile = ["--profile", "config/regions/waistband-learned.yaml"];
+    let out = garmentflow_in(&repo(), &args).args(profile).output().unwrap();
+    let (stdout, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("on the region, lifted: grasp succeeded (trousers)"), "{err}");
+    assert!(stdout.starts_with("hangs on the peg (tree succeeded after attempt 1"), "{stdout}");
+}

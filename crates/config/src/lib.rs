@@ -251,10 +251,20 @@ mod tests {
             names.push((path.file_stem().unwrap().to_string_lossy().into_owned(), p.segmenter));
         }
         names.sort_by(|a, b| a.0.cmp(&b.0));
-        assert_eq!(names.iter().map(|n| n.0.as_str()).collect::<Vec<_>>(), ["collar", "collar-learned", "waistband"]);
-        assert!(
-            matches!(&names[1].1, SegmenterConfig::Onnx { model, threads: 2 } if model.ends_with("models/collar-mobilenetv2-240x320.onnx"))
+        assert_eq!(
+            names.iter().map(|n| n.0.as_str()).collect::<Vec<_>>(),
+            ["collar", "collar-learned", "waistband", "waistband-learned"]
         );
+        for (k, model) in
+            [(1, "models/collar-mobilenetv2-240x320.onnx"), (3, "models/waistband-mobilenetv2-240x320.onnx")]
+        {
+            assert!(
+                matches!(&names[k].1, SegmenterConfig::Onnx { model: m, threads: 2 } if m.ends_with(model)),
+                "{}: {:?}",
+                names[k].0,
+                names[k].1
+            );
+        }
     }
 
     #[test]

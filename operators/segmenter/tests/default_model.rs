@@ -49,3 +49,26 @@ fn the_default_model_finds_the_collars_of_simulated_scenes() {
         assert!(iou >= least, "{scene}: IoU {iou:.3} below {least}");
     }
 }
+
+#[test]
+fn the_waistband_model_finds_waistbands_and_nothing_on_a_shirt_it_was_shown() {
+    let mut seg = OnnxSegmenter::open(&repo().join("models/waistband-mobilenetv2-240x320.onnx"), 2)
+        .unwrap_or_else(|e| panic!("{e}"));
+    // tests/data/sim-waistband-*: the first validation frame of each kind of the training
+    // garment (folded trousers__fd_1027, dropped trousers__cr1_1001) and the first test frames of
+    // garments it never saw (folded shorts__fd_1001, a dropped skirt skirt__cr1_1005). IoU
+    // measured when the model was shipped: 0.954, 0.786, 0.917, 0.649.
+    for (scene, least) in [
+        ("sim-waistband-seen-fd", 0.9),
+        ("sim-waistband-seen-cr", 0.7),
+        ("sim-waistband-unseen-fd", 0.85),
+        ("sim-waistband-unseen-cr", 0.6),
+    ] {
+        let (iou, _) = iou(&mut seg, scene);
+        assert!(iou >= least, "{scene}: IoU {iou:.3} below {least}");
+    }
+    // The folded TS of tests/data/sim-seen-fd, a validation frame of the collar model: its
+    // collar is no waistband (TS scenes were the training's negatives; 0 pixels when shipped).
+    let (_, marked) = iou(&mut seg, "sim-seen-fd");
+    assert!(marked < 200, "{marked} pixels of a shirt taken for a waistband");
+}

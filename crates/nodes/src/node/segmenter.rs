@@ -167,7 +167,7 @@ impl Stage for SegmenterStage {
             if self.chosen != Some(pick) {
                 let counts: Vec<String> =
                     self.regions.iter().zip(&found).map(|(r, n)| format!("{} {n} px", r.name)).collect();
-                eprintln!("segmenter: frame {}: region {} ({})", frame_id(meta)?, self.regions[pick].name, counts.join(", "));
+                eprintln!("segmenter: frame {}: region {} ({})", frame_id(meta).unwrap_or_default(), self.regions[pick].name, counts.join(", "));
             }
             let path = self.regions[pick].path.display().to_string();
             metadata.insert(REGION_PROFILE.into(), Parameter::String(path));
