@@ -146,7 +146,7 @@ fn bad_dataflows_and_choices_are_refused_with_the_file_and_the_reason() {
     );
     assert!(
         err.contains("node `segmenter`")
-            && err.contains("collar.yaml segments the RGB image and")
+            && err.contains("collar.yaml: segments the RGB image and")
             && err.contains("collar-learned.yaml the depth image"),
         "{err}"
     );

@@ -47,6 +47,27 @@ impl SegmenterInput {
     }
 }
 
+/// The one image the segmenters of `profiles` read; an error naming the first and another that
+/// reads a different one: a choice between regions compares masks of the same frame.
+pub fn shared_input(profiles: &[(PathBuf, RegionProfile)]) -> Result<SegmenterInput, InputError> {
+    let Some((first, profile)) = profiles.first() else {
+        return Err(InputError::new("GARMENTFLOW_PROFILE", "no region profile named"));
+    };
+    let input = SegmenterInput::of(&profile.segmenter);
+    match profiles.iter().find(|(_, p)| SegmenterInput::of(&p.segmenter) != input) {
+        Some((other, p)) => Err(InputError::new(
+            first,
+            format!(
+                "segments {} and {} {}: the regions to choose between must be segmented from the same image",
+                input.image(),
+                other.display(),
+                SegmenterInput::of(&p.segmenter).image()
+            ),
+        )),
+        None => Ok(input),
+    }
+}
+
 impl RegionSegmenter {
     /// Opens the segmenter `profile` names (loading the model, for the U-Net, with the profile's
     /// threads or `threads` when given: a benchmark running one scene per core wants one).

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use dora_node_api::{DoraArray, MetadataParameters};
-use garmentflow_config::segmenter::SegmenterInput;
+use garmentflow_config::segmenter::shared_input;
 use garmentflow_config::RegionProfile;
 use garmentflow_executive::{Executive, ExecutiveConfig, Perception, Phase};
 
@@ -243,25 +243,15 @@ fn check_profile(path: &str) -> Result<(), String> {
     if files.is_empty() {
         return Err("no region profile named".into());
     }
-    let mut images = Vec::new();
+    let mut profiles = Vec::new();
     for file in files {
         if !file.is_absolute() {
             return Err(format!("`{}` is not an absolute path (the cell's folder is not the asker's)", file.display()));
         }
         let profile = RegionProfile::from_file(&file).map_err(|e| format!("cannot switch to {}: {e}", file.display()))?;
-        images.push((file, SegmenterInput::of(&profile.segmenter)));
+        profiles.push((file, profile));
     }
-    // A choice between regions compares masks of one image.
-    match images.iter().find(|(_, image)| *image != images[0].1) {
-        Some((other, image)) => Err(format!(
-            "cannot choose between {} ({}) and {} ({}): the regions must be segmented from the same image",
-            images[0].0.display(),
-            images[0].1.image(),
-            other.display(),
-            image.image()
-        )),
-        None => Ok(()),
-    }
+    shared_input(&profiles).map(|_| ()).map_err(|e| e.to_string())
 }
 
 /// The executive's status as the control plane reports it (the cell's name is the server's).

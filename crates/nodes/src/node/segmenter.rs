@@ -12,7 +12,7 @@
 use std::path::PathBuf;
 
 use dora_node_api::{DoraArray, MetadataParameters, Parameter};
-use garmentflow_config::segmenter::{RegionSegmenter, SegmenterInput};
+use garmentflow_config::segmenter::{shared_input, RegionSegmenter, SegmenterInput};
 use garmentflow_config::RegionProfile;
 
 use crate::args::ProfileArg;
@@ -44,18 +44,15 @@ impl Node for SegmenterNode {
     type Args = SegmenterArgs;
 
     fn build(args: SegmenterArgs, ctx: &BuildContext) -> eyre::Result<Launch> {
-        let profiles = args.profile.load_all(ctx)?;
-        // Before any model is opened.
-        one_input(profiles.iter().map(|(p, profile)| (p.as_path(), SegmenterInput::of(&profile.segmenter))))?;
         let mut stage = SegmenterStage { regions: Vec::new(), chosen: None };
-        stage.switch_profiles(&profiles)?;
+        stage.switch_profiles(&args.profile.load_all(ctx)?)?;
         Ok(Launch::Stage(Box::new(stage)))
     }
 
     fn check(args: &SegmenterArgs, ctx: &BuildContext) -> eyre::Result<Vec<PathBuf>> {
         // The profile checks that its model and sidecar exist; opening them needs ONNX Runtime.
         let profiles = args.profile.load_all(ctx)?;
-        one_input(profiles.iter().map(|(p, profile)| (p.as_path(), SegmenterInput::of(&profile.segmenter))))?;
+        shared_input(&profiles)?;
         Ok(profiles.into_iter().map(|(p, _)| p).collect())
     }
 }
@@ -68,24 +65,6 @@ pub struct Region {
     pub name: String,
     /// Its segmenter.
     pub segmenter: RegionSegmenter,
-}
-
-/// The one image a set of segmenters reads, or an error naming two that read different ones: a
-/// choice between regions compares masks of the same frame.
-fn one_input<'a>(mut inputs: impl Iterator<Item = (&'a std::path::Path, SegmenterInput)>) -> eyre::Result<SegmenterInput> {
-    let Some((first, input)) = inputs.next() else { eyre::bail!("no region profile") };
-    for (other, its) in inputs {
-        if its != input {
-            eyre::bail!(
-                "{} segments {} and {} {}: a choice between regions needs segmenters of the same image",
-                first.display(),
-                input.image(),
-                other.display(),
-                its.image()
-            );
-        }
-    }
-    Ok(input)
 }
 
 /// The segmenter as a stage: it answers the input its variant reads and ignores the other (a
@@ -104,11 +83,6 @@ impl SegmenterStage {
         Self { regions: vec![Region { path: PathBuf::new(), name: String::new(), segmenter }], chosen: None }
     }
 
-    /// A stage choosing among `regions` (all reading the same image).
-    pub fn choosing(regions: Vec<Region>) -> eyre::Result<Self> {
-        one_input(regions.iter().map(|r| (r.path.as_path(), r.segmenter.input())))?;
-        Ok(Self { regions, chosen: None })
-    }
 }
 
 impl Stage for SegmenterStage {
@@ -125,13 +99,14 @@ impl Stage for SegmenterStage {
     }
 
     fn switch_profiles(&mut self, profiles: &[(PathBuf, RegionProfile)]) -> eyre::Result<bool> {
-        one_input(profiles.iter().map(|(p, profile)| (p.as_path(), SegmenterInput::of(&profile.segmenter))))?;
+        // Before any model is opened.
+        shared_input(profiles)?;
         let mut regions = Vec::new();
         for (path, profile) in profiles {
             let segmenter = RegionSegmenter::open(profile, None)?;
             regions.push(Region { path: path.clone(), name: profile.region.clone(), segmenter });
         }
-        *self = Self::choosing(regions)?;
+        *self = Self { regions, chosen: None };
         Ok(true)
     }
 
@@ -161,7 +136,7 @@ impl Stage for SegmenterStage {
         }
         let mut metadata = mask_metadata(&masks[0], meta);
         let pick = if self.regions.len() > 1 {
-            let found: Vec<usize> = masks.iter().map(|m| m.data.iter().filter(|&&b| b != 0).count()).collect();
+            let found: Vec<usize> = masks.iter().map(|m| m.count()).collect();
             // The most pixels wins; ties (none found anywhere) go to the first region.
             let pick = (0..found.len()).fold(0, |best, k| if found[k] > found[best] { k } else { best });
             if self.chosen != Some(pick) {
