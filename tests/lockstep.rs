@@ -159,12 +159,12 @@ fn bad_dataflows_and_choices_are_refused_with_the_file_and_the_reason() {
 #[test]
 fn the_cell_perceives_with_the_learned_segmenter_and_the_tree_reports_the_fall_it_sees() {
     // The dataflow's own profile: the shipped U-Net, whose segmenter node sees only the depth
-    // image. The tree takes the folded shirt by its collar (by the physics' own account, at its
-    // second attempt) and hangs it; the shirt slides off the rod after the release. The hang
-    // check sees the rod empty, the tree looks for the shirt on the table again, does not find
-    // its collar and ends `failed` — never `succeeded` with the shirt off the peg.
+    // image. On this seed the tree takes the folded shirt by its collar and hangs it; the shirt
+    // slides off the rod after the release. The hang check sees the rod empty, the tree takes
+    // the shirt from the table again and hangs it, it slides off again, and the tree ends
+    // `failed` naming the fall — never `succeeded` with the shirt off the peg.
     // Needs ORT_DYLIB_PATH (`./run test`).
-    let args = ["sim", "run", "--without", "viz", "--seconds", "90"];
+    let args = ["sim", "run", "--without", "viz", "--seconds", "90", "--seed", "2"];
     let out = garmentflow_in(&repo(), &args).output().unwrap();
     let (stdout, err) = text(&out);
     assert!(out.status.success(), "{err}");
@@ -172,8 +172,8 @@ fn the_cell_perceives_with_the_learned_segmenter_and_the_tree_reports_the_fall_i
     assert!(err.contains("a garment hangs on the peg"), "the shirt was never on the peg\n{err}");
     assert!(err.contains("last failure: HangCheck: fell off the peg"), "the hang check missed the fall\n{err}");
     assert!(
-        stdout.starts_with("grasped, not on the peg at the end (tree failed")
-            && stdout.contains("last failure GiveUp: not found after falling"),
+        stdout.starts_with("grasped, not on the peg at the end (tree failed after attempt 2")
+            && stdout.contains("last failure HangCheck: fell off the peg"),
         "{stdout}"
     );
 }
@@ -250,28 +250,23 @@ fn a_mixed_pile_is_cleared_region_by_region_in_successive_tasks() {
     // Two tasks in a row: after the first hangs a garment, the operator takes it off the peg and
     // the tree starts again on what is left.
     let profiles = "config/regions/collar.yaml,config/regions/waistband.yaml";
-    let args = ["sim", "run", "--without", "viz", "--garment", "TS,trousers", "--scenario", "cr2", "--seed", "1"];
+    let args = ["sim", "run", "--without", "viz", "--garment", "TS,trousers", "--scenario", "cr2", "--seed", "3"];
     let out = garmentflow_in(&repo(), &args).args(["--profile", profiles, "--tasks", "2"]).output().unwrap();
     let (stdout, err) = text(&out);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("scene cr2 (seed 1) with trousers, TS"), "{err}");
-    assert!(err.contains("segmenter: frame sim000000: region collar (collar 4101 px, waistband 3342 px)"), "{err}");
-    assert!(err.contains("region waistband (collar"), "the waistband was never chosen\n{err}");
-    // The first task hangs the trousers by the waistband; they are taken off the peg.
+    assert!(err.contains("scene cr2 (seed 3) with TS, trousers"), "{err}");
+    assert!(err.contains("segmenter: frame sim000000: region collar (collar 2167 px, waistband 1193 px)"), "{err}");
+    // The first task hangs the shirt by its collar; it is taken off the peg.
     let (first, second) = err.split_once("executive: a new task").expect("a second task");
-    assert!(
-        first.contains("lifted: grasp succeeded (trousers)") && first.contains("hangs on the peg (trousers)"),
-        "{first}"
-    );
-    assert!(first.contains("the operator takes trousers off the peg"), "{first}");
-    // The second takes the shirt by its collar and hangs it; it slides off the rod, and the tree,
-    // which looks, says so.
-    assert!(second.contains("on the region, lifted: grasp succeeded (TS)"), "{second}");
-    assert!(second.contains("a garment hangs on the peg (TS)"), "{second}");
+    assert!(first.contains("lifted: grasp succeeded (TS)") && first.contains("hangs on the peg (TS)"), "{first}");
+    assert!(first.contains("the operator takes TS off the peg"), "{first}");
+    // The second finds only the trousers' waistband, takes it and hangs the trousers.
+    assert!(second.contains("region waistband (collar"), "the waistband was never chosen\n{second}");
+    assert!(second.contains("on the region, lifted: grasp succeeded (trousers)"), "{second}");
+    assert!(second.contains("a garment hangs on the peg (trousers)"), "{second}");
     let lines: Vec<&str> = stdout.lines().collect();
     assert!(lines[0].starts_with("task 1: hangs on the peg (tree succeeded"), "{stdout}");
-    assert!(lines[1].starts_with("task 2: grasped, not on the peg at the end (tree failed"), "{stdout}");
-    assert!(lines[1].contains("GiveUp: not found after falling"), "{stdout}");
+    assert!(lines[1].starts_with("task 2: hangs on the peg (tree succeeded"), "{stdout}");
 }
 
 #[test]

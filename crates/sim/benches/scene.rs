@@ -1,8 +1,8 @@
-//! The simulated cell's costs: rendering a frame, dropping a garment (`cr1`), and the benchmark
+//! The simulated cell's costs: rendering a frame (whole, and as the sim node does), dropping a garment (`cr1`), and the benchmark
 //! scene of the issue: five grasp attempts, each restored from the same dropped state.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use garmentflow_sim::render::render;
+use garmentflow_sim::render::{fixed_triangles, moving_triangles, render, sensor_depth, Raster};
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::script::{grasp_at, region_vertex_near};
 use garmentflow_sim::CellLayout;
@@ -16,6 +16,17 @@ fn bench(c: &mut Criterion) {
     let fd = Scenario::named("fd", 1, None).unwrap().build(&layout).unwrap();
     let mut rng = Rng::new(0);
     g.bench_function("render 640x480 (fd)", |b| b.iter(|| render(&fd, &mut rng)));
+    // What the sim node pays per frame: the fixed scene drawn once, the moving part over it.
+    let mut raster = Raster::new(&layout.camera, &fixed_triangles(&layout));
+    let mut moving = Vec::new();
+    g.bench_function("render 640x480 (fd), fixed part drawn once", |b| {
+        b.iter(|| {
+            moving.clear();
+            moving_triangles(&fd, &mut moving);
+            let (metric, _) = raster.draw(&moving);
+            sensor_depth(&layout.camera, &layout.noise, metric, &mut rng)
+        })
+    });
     let drop = Scenario::named("cr1", 3, Some("TS")).unwrap();
     g.bench_function("drop cr1 (TS, 2.3 s simulated)", |b| b.iter(|| drop.build(&layout).unwrap()));
     let mut cell = Scenario::named("fd", 2, None).unwrap().build(&layout).unwrap();

@@ -14,7 +14,7 @@ use garmentflow_types::{CameraModel, TaggedPoint};
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 
 use crate::cell::SimCell;
-use crate::world::DepthNoise;
+use crate::world::{CellLayout, DepthNoise};
 use garmentflow_types::rng::Rng;
 
 /// A triangle in the base frame with its colour.
@@ -145,9 +145,17 @@ pub fn cylinder_triangles(a: Vector3<f64>, b: Vector3<f64>, r: f64, colour: [u8;
     }
 }
 
-/// Every triangle of the scene as the camera would see it now.
+/// Every triangle of the scene as the camera would see it now: [`fixed_triangles`], then
+/// [`moving_triangles`].
 pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
-    let layout = &cell.layout;
+    let mut out = fixed_triangles(&cell.layout);
+    moving_triangles(cell, &mut out);
+    out
+}
+
+/// The triangles that never move (floor, table, peg): drawn first, so a [`Raster`] draws them
+/// once per camera.
+pub fn fixed_triangles(layout: &CellLayout) -> Vec<Triangle> {
     let mut out = Vec::new();
     let t = &layout.table;
     let z = t.z;
@@ -171,12 +179,18 @@ pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
     box_triangles(&post, [p.radius, p.radius, p.height / 2.0], colours::PEG, &mut out);
     let rod = Isometry3::translation((rod_a[0] + rod_b[0]) / 2.0, rod_a[1], rod_a[2]);
     box_triangles(&rod, [p.rod_length / 2.0, p.radius, p.radius], colours::PEG, &mut out);
+    out
+}
+
+/// Appends the triangles that move (the arm, the gripper, the garments) as they are now.
+pub fn moving_triangles(cell: &SimCell, out: &mut Vec<Triangle>) {
+    let layout = &cell.layout;
     // The arm: a cylinder between consecutive joint frames, the gripper's palm and fingers.
     let frames = cell.arm.frames(&cell.joints());
     let mut previous = Vector3::zeros();
     for f in frames.iter() {
         let o = f.translation.vector;
-        cylinder_triangles(previous, o, 0.045, colours::ARM, &mut out);
+        cylinder_triangles(previous, o, 0.045, colours::ARM, out);
         previous = o;
     }
     let g = &layout.gripper;
@@ -186,7 +200,7 @@ pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
         &(flange * Translation3::new(0.0, 0.0, palm / 2.0)),
         [g.max_width / 2.0 + 0.015, 0.02, palm / 2.0],
         colours::GRIPPER,
-        &mut out,
+        out,
     );
     let half = cell.gripper_width() / 2.0;
     for sign in [-1.0, 1.0] {
@@ -195,7 +209,7 @@ pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
             &(flange * Translation3::new(x, 0.0, palm + g.finger_length / 2.0)),
             [g.pad[0] / 2.0, g.pad[1] / 2.0, g.finger_length / 2.0],
             colours::GRIPPER,
-            &mut out,
+            out,
         );
     }
     for (i, garment) in cell.garments().iter().enumerate() {
@@ -211,7 +225,6 @@ pub fn scene_triangles(cell: &SimCell) -> Vec<Triangle> {
             out.push(Triangle { corners: tri.map(|j| Vector3::from(v[j])), colour, bias });
         }
     }
-    out
 }
 
 /// Garment `g`'s vertices as drawn: the flex's, with the region band's raised by the layout's
@@ -256,68 +269,170 @@ fn base_to_camera(camera: &CameraModel) -> Isometry3<f64> {
 /// Rasterises `triangles` through `camera`: nearest surface per pixel, Lambert-shaded colour.
 /// Depth is noise-free, in metres (0: nothing).
 pub fn rasterise(camera: &CameraModel, triangles: &[Triangle]) -> (Vec<f64>, Vec<u8>) {
-    let (w, h) = (camera.width as usize, camera.height as usize);
-    let mut depth = vec![f64::INFINITY; w * h];
-    let mut order = vec![f64::INFINITY; w * h];
-    let mut rgb = vec![0u8; w * h * 3];
-    let to_camera = base_to_camera(camera);
-    const NEAR: f64 = 0.05;
-    for tri in triangles {
-        let c = tri.corners.map(|p| (to_camera * Point3::from(p)).coords);
-        if c.iter().any(|p| p.z <= NEAR) {
-            continue;
+    let mut picture = Picture::empty(camera);
+    picture.draw(camera, &base_to_camera(camera), triangles, None);
+    picture.finish();
+    (picture.depth, picture.rgb)
+}
+
+/// One camera's picture, drawn frame after frame into the same buffers, with the scene's
+/// [`fixed_triangles`] rasterised once: the moving triangles drawn over a copy of that give
+/// the same picture as [`rasterise`] of the whole scene, bit for bit (triangles are drawn in
+/// order, each pixel keeping the nearest, and the fixed ones come first), without redrawing
+/// the floor and table, which cover the whole image, or allocating a frame's buffers anew.
+#[derive(Debug, Clone)]
+pub struct Raster {
+    camera: CameraModel,
+    to_camera: Isometry3<f64>,
+    fixed: Picture,
+    now: Picture,
+    /// Per row, the columns the last frame's moving triangles may have drawn on (`lo > hi`:
+    /// none): only those are put back from the fixed picture before the next frame.
+    dirty: Vec<(usize, usize)>,
+}
+
+impl Raster {
+    /// The fixed part of the picture through `camera`, drawn once.
+    pub fn new(camera: &CameraModel, fixed: &[Triangle]) -> Self {
+        let to_camera = base_to_camera(camera);
+        let mut picture = Picture::empty(camera);
+        picture.draw(camera, &to_camera, fixed, None);
+        // Depth is only written while drawing (the nearest test reads `order`), so the
+        // fixed picture's empty pixels can hold their final 0 already.
+        picture.finish();
+        let dirty = vec![CLEAN; camera.height as usize];
+        Self { camera: camera.clone(), to_camera, now: picture.clone(), fixed: picture, dirty }
+    }
+
+    /// `moving` drawn over the fixed picture: metric depth (0: nothing) and RGB, row-major.
+    pub fn draw(&mut self, moving: &[Triangle]) -> (&[f64], &[u8]) {
+        let w = self.camera.width as usize;
+        for (v, span) in self.dirty.iter_mut().enumerate() {
+            let (lo, hi) = std::mem::replace(span, CLEAN);
+            if lo <= hi {
+                let (a, b) = (v * w + lo, v * w + hi + 1);
+                self.now.depth[a..b].copy_from_slice(&self.fixed.depth[a..b]);
+                self.now.order[a..b].copy_from_slice(&self.fixed.order[a..b]);
+                self.now.rgb[3 * a..3 * b].copy_from_slice(&self.fixed.rgb[3 * a..3 * b]);
+            }
         }
-        let normal = (c[1] - c[0]).cross(&(c[2] - c[0]));
-        let n = normal.norm();
-        if n < 1e-12 {
-            continue;
+        self.now.draw(&self.camera, &self.to_camera, moving, Some(&mut self.dirty));
+        (&self.now.depth, &self.now.rgb)
+    }
+}
+
+/// A row nothing was drawn on.
+const CLEAN: (usize, usize) = (usize::MAX, 0);
+
+/// Depth, the depth order (depth less each triangle's bias) and colour, per pixel.
+#[derive(Debug, Clone)]
+struct Picture {
+    depth: Vec<f64>,
+    order: Vec<f64>,
+    rgb: Vec<u8>,
+}
+
+impl Picture {
+    fn empty(camera: &CameraModel) -> Self {
+        let n = camera.width as usize * camera.height as usize;
+        Self { depth: vec![f64::INFINITY; n], order: vec![f64::INFINITY; n], rgb: vec![0u8; n * 3] }
+    }
+
+    /// Pixels nothing was drawn on get depth 0.
+    fn finish(&mut self) {
+        for d in &mut self.depth {
+            if !d.is_finite() {
+                *d = 0.0;
+            }
         }
-        // Lambert with the light at the camera.
-        let centre = (c[0] + c[1] + c[2]) / 3.0;
-        let shade = 0.45 + 0.55 * (normal.dot(&centre).abs() / (n * centre.norm()));
-        let colour = tri.colour.map(|x| (x as f64 * shade).round().min(255.0) as u8);
-        let s = c.map(|p| (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy));
-        let inv_z = c.map(|p| 1.0 / p.z);
-        let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[2].0 - s[0].0) * (s[1].1 - s[0].1);
-        if area.abs() < 1e-12 {
-            continue;
-        }
-        let u0 = s.iter().map(|p| p.0).fold(f64::MAX, f64::min).ceil().max(0.0) as usize;
-        let u1 = s.iter().map(|p| p.0).fold(f64::MIN, f64::max).floor().min((w - 1) as f64);
-        let v0 = s.iter().map(|p| p.1).fold(f64::MAX, f64::min).ceil().max(0.0) as usize;
-        let v1 = s.iter().map(|p| p.1).fold(f64::MIN, f64::max).floor().min((h - 1) as f64);
-        if u1 < 0.0 || v1 < 0.0 {
-            continue;
-        }
-        let (u1, v1) = (u1 as usize, v1 as usize);
-        let edges = [(s[1], s[2]), (s[2], s[0]), (s[0], s[1])];
-        for v in v0..=v1 {
-            let Some((first, last)) = row_span(&edges, area, v as f64, u0, u1) else { continue };
-            for u in first..=last {
-                let Some(z) = depth_at(&s, &inv_z, area, u as f64, v as f64) else { continue };
-                let k = v * w + u;
-                if z - tri.bias < order[k] {
-                    order[k] = z - tri.bias;
-                    depth[k] = z;
-                    rgb[3 * k..3 * k + 3].copy_from_slice(&colour);
+    }
+
+    /// Draws `triangles` over what is there; `dirty`, if given, widens each row's span to the
+    /// columns tested on it.
+    fn draw(
+        &mut self,
+        camera: &CameraModel,
+        to_camera: &Isometry3<f64>,
+        triangles: &[Triangle],
+        mut dirty: Option<&mut [(usize, usize)]>,
+    ) {
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let (depth, order, rgb) = (&mut self.depth, &mut self.order, &mut self.rgb);
+        for tri in triangles {
+            let Some(Projected { s, inv_z, area, inv_area, colour }) = project(camera, to_camera, tri) else {
+                continue;
+            };
+            let u0 = s.iter().map(|p| p.0).fold(f64::MAX, f64::min).ceil().max(0.0) as usize;
+            let u1 = s.iter().map(|p| p.0).fold(f64::MIN, f64::max).floor().min((w - 1) as f64);
+            let v0 = s.iter().map(|p| p.1).fold(f64::MAX, f64::min).ceil().max(0.0) as usize;
+            let v1 = s.iter().map(|p| p.1).fold(f64::MIN, f64::max).floor().min((h - 1) as f64);
+            if u1 < 0.0 || v1 < 0.0 {
+                continue;
+            }
+            let (u1, v1) = (u1 as usize, v1 as usize);
+            let edges = [(s[1], s[2]), (s[2], s[0]), (s[0], s[1])];
+            for v in v0..=v1 {
+                let Some((first, last)) = row_span(&edges, area, v as f64, u0, u1) else { continue };
+                if let Some(dirty) = dirty.as_deref_mut() {
+                    let span = &mut dirty[v];
+                    *span = (span.0.min(first), span.1.max(last));
+                }
+                for u in first..=last {
+                    let Some(z) = depth_at(&s, &inv_z, inv_area, u as f64, v as f64) else { continue };
+                    let k = v * w + u;
+                    if z - tri.bias < order[k] {
+                        order[k] = z - tri.bias;
+                        depth[k] = z;
+                        rgb[3 * k..3 * k + 3].copy_from_slice(&colour);
+                    }
                 }
             }
         }
     }
-    for d in &mut depth {
-        if !d.is_finite() {
-            *d = 0.0;
-        }
+}
+
+/// A triangle through the camera: screen corners (pixels), inverse depths, signed screen area
+/// and its inverse, and the Lambert-shaded colour.
+struct Projected {
+    s: [(f64, f64); 3],
+    inv_z: [f64; 3],
+    area: f64,
+    inv_area: f64,
+    colour: [u8; 3],
+}
+
+/// `tri` through the camera, or `None` if it is not drawn: a corner nearer than 5 cm (or
+/// behind), or a sliver with no area.
+fn project(camera: &CameraModel, to_camera: &Isometry3<f64>, tri: &Triangle) -> Option<Projected> {
+    const NEAR: f64 = 0.05;
+    let c = tri.corners.map(|p| (to_camera * Point3::from(p)).coords);
+    if c.iter().any(|p| p.z <= NEAR) {
+        return None;
     }
-    (depth, rgb)
+    let normal = (c[1] - c[0]).cross(&(c[2] - c[0]));
+    let n = normal.norm();
+    if n < 1e-12 {
+        return None;
+    }
+    // Lambert with the light at the camera.
+    let centre = (c[0] + c[1] + c[2]) / 3.0;
+    let shade = 0.45 + 0.55 * (normal.dot(&centre).abs() / (n * centre.norm()));
+    let colour = tri.colour.map(|x| (x as f64 * shade).round().min(255.0) as u8);
+    let s = c.map(|p| (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy));
+    let inv_z = c.map(|p| 1.0 / p.z);
+    let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[2].0 - s[0].0) * (s[1].1 - s[0].1);
+    if area.abs() < 1e-12 {
+        return None;
+    }
+    Some(Projected { s, inv_z, area, inv_area: 1.0 / area, colour })
 }
 
 /// The depth at pixel `(x, y)` of the triangle with screen corners `s`, inverse depths `inv_z`
-/// and signed screen area `area` (perspective-correct), or `None` outside it.
+/// and inverse signed screen area `inv_area` (perspective-correct), or `None` outside it.
 #[inline]
-fn depth_at(s: &[(f64, f64); 3], inv_z: &[f64; 3], area: f64, x: f64, y: f64) -> Option<f64> {
-    let b0 = ((s[1].0 - x) * (s[2].1 - y) - (s[2].0 - x) * (s[1].1 - y)) / area;
-    let b1 = ((s[2].0 - x) * (s[0].1 - y) - (s[0].0 - x) * (s[2].1 - y)) / area;
+fn depth_at(s: &[(f64, f64); 3], inv_z: &[f64; 3], inv_area: f64, x: f64, y: f64) -> Option<f64> {
+    let b0 = ((s[1].0 - x) * (s[2].1 - y) - (s[2].0 - x) * (s[1].1 - y)) * inv_area;
+    let b1 = ((s[2].0 - x) * (s[0].1 - y) - (s[0].0 - x) * (s[2].1 - y)) * inv_area;
     let b2 = 1.0 - b0 - b1;
     if b0 < 0.0 || b1 < 0.0 || b2 < 0.0 {
         return None;
@@ -364,8 +479,12 @@ pub fn sensor_depth(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rn
 /// hold anything before), e.g. straight into the buffer the frame is sent in.
 pub fn sensor_depth_into(camera: &CameraModel, noise: &DepthNoise, metric: &[f64], rng: &mut Rng, raw: &mut [u16]) {
     let (w, h) = (camera.width as usize, camera.height as usize);
-    let baseline_px = camera.fx * noise.baseline;
+    // σ = z²·s/(f·b) and metres to raw units, as products (two divisions a pixel fewer)
+    let sigma_per_z2 = noise.subpixel / (camera.fx * noise.baseline);
+    let per_metre = 1.0 / camera.depth_scale;
     let step = noise.edge_hole_step;
+    // Normal samples come in pairs; the second waits for the next pixel that needs one.
+    let mut spare: Option<f64> = None;
     for v in 0..h {
         for u in 0..w {
             let k = v * w + u;
@@ -380,13 +499,30 @@ pub fn sensor_depth_into(camera: &CameraModel, noise: &DepthNoise, metric: &[f64
                 || (u + 1 < w && nearer(k + 1))
                 || (v > 0 && nearer(k - w))
                 || (v + 1 < h && nearer(k + w));
-            let sigma = z * z * noise.subpixel / baseline_px;
-            let noisy = z + sigma * rng.normal();
             if hole {
                 continue;
             }
-            raw[k] = (noisy / camera.depth_scale).round().clamp(1.0, u16::MAX as f64) as u16;
+            let normal = spare.take().unwrap_or_else(|| {
+                let (a, b) = rng.normal_pair();
+                spare = Some(b);
+                a
+            });
+            let noisy = z + z * z * sigma_per_z2 * normal;
+            raw[k] = round_non_negative(noisy * per_metre).clamp(1.0, u16::MAX as f64) as u16;
         }
+    }
+}
+
+/// `x.round()` for the finite values a depth can take, bit for bit, without the call into libm
+/// that `f64::round` is on baseline x86-64 (a sixth of a frame's noise pass): `x as u64`
+/// truncates, and `x - t` is exact. Negative `x` gives 0, which the caller clamps anyway.
+#[inline]
+fn round_non_negative(x: f64) -> f64 {
+    let t = x as u64 as f64;
+    if x - t >= 0.5 {
+        t + 1.0
+    } else {
+        t
     }
 }
 
@@ -412,19 +548,10 @@ mod tests {
         let mut order = vec![f64::INFINITY; w * h];
         let to_camera = base_to_camera(camera);
         for tri in triangles {
-            let c = tri.corners.map(|p| (to_camera * Point3::from(p)).coords);
-            if c.iter().any(|p| p.z <= 0.05) || (c[1] - c[0]).cross(&(c[2] - c[0])).norm() < 1e-12 {
-                continue;
-            }
-            let s = c.map(|p| (camera.fx * p.x / p.z + camera.cx, camera.fy * p.y / p.z + camera.cy));
-            let inv_z = c.map(|p| 1.0 / p.z);
-            let area = (s[1].0 - s[0].0) * (s[2].1 - s[0].1) - (s[2].0 - s[0].0) * (s[1].1 - s[0].1);
-            if area.abs() < 1e-12 {
-                continue;
-            }
+            let Some(Projected { s, inv_z, inv_area, .. }) = project(camera, &to_camera, tri) else { continue };
             for v in 0..h {
                 for u in 0..w {
-                    let Some(z) = depth_at(&s, &inv_z, area, u as f64, v as f64) else { continue };
+                    let Some(z) = depth_at(&s, &inv_z, inv_area, u as f64, v as f64) else { continue };
                     let k = v * w + u;
                     if z - tri.bias < order[k] {
                         order[k] = z - tri.bias;
@@ -434,6 +561,29 @@ mod tests {
             }
         }
         depth
+    }
+
+    #[test]
+    fn a_raster_draws_each_frame_as_the_whole_scene_rasterised_at_once() {
+        let layout = crate::CellLayout::repository_default().unwrap();
+        let mut cell = crate::scenario::Scenario::named("cr2", 4, None).unwrap().build(&layout).unwrap();
+        let mut raster = Raster::new(&layout.camera, &fixed_triangles(&layout));
+        // Frames with the arm in different places: what one frame's moving triangles covered
+        // must be put back before the next.
+        for joints in [
+            [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0],
+            [0.3, -1.2, 1.6, -1.9, -1.5708, 0.4],
+            [2.0, -1.3, 1.4, -1.67, -1.5708, 0.0],
+        ] {
+            cell.teleport_arm(joints);
+            let mut moving = Vec::new();
+            moving_triangles(&cell, &mut moving);
+            let (depth, rgb) = raster.draw(&moving);
+            let (whole_depth, whole_rgb) = rasterise(&layout.camera, &scene_triangles(&cell));
+            let differing = depth.iter().zip(&whole_depth).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+            assert_eq!(differing, 0, "{differing} depth pixels differ at {joints:?}");
+            assert!(rgb == whole_rgb.as_slice(), "the colours differ at {joints:?}");
+        }
     }
 
     #[test]

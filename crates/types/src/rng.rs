@@ -30,11 +30,20 @@ impl Rng {
         lo + (hi - lo) * self.uniform()
     }
 
-    /// A standard normal sample (Box–Muller).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    /// Two independent standard normal samples (Marsaglia's polar method: a point uniform in
+    /// the unit disc, no trigonometry; a fifth of the points drawn are rejected). Half the
+    /// logarithms and square roots of Box–Muller per sample, and no cosine: the sensor noise
+    /// draws one per pixel, 300 000 per frame.
+    pub fn normal_pair(&mut self) -> (f64, f64) {
+        loop {
+            let x = 2.0 * self.uniform() - 1.0;
+            let y = 2.0 * self.uniform() - 1.0;
+            let s = x * x + y * y;
+            if s > 0.0 && s < 1.0 {
+                let f = (-2.0 * s.ln() / s).sqrt();
+                return (x * f, y * f);
+            }
+        }
     }
 
     /// An index below `n` (n > 0).
@@ -59,9 +68,27 @@ mod tests {
         assert_eq!(splitmix64(0x9E37_79B9_7F4A_7C15), 0x6E78_9E6A_A1B9_65F4);
         let (mut a, mut b) = (Rng::new(7), Rng::new(7));
         for _ in 0..10 {
-            assert_eq!(a.normal(), b.normal());
+            assert_eq!(a.normal_pair(), b.normal_pair());
         }
-        let mean: f64 = (0..20000).map(|_| a.normal()).sum::<f64>() / 20000.0;
-        assert!(mean.abs() < 0.03);
+    }
+
+    #[test]
+    fn normal_pairs_are_standard_normal_and_uncorrelated() {
+        let mut rng = Rng::new(11);
+        let n = 200_000;
+        let pairs: Vec<(f64, f64)> = (0..n).map(|_| rng.normal_pair()).collect();
+        let all = || pairs.iter().flat_map(|&(x, y)| [x, y]);
+        let count = 2.0 * n as f64;
+        let mean = all().sum::<f64>() / count;
+        let variance = all().map(|x| (x - mean).powi(2)).sum::<f64>() / count;
+        let within_one = all().filter(|x| x.abs() < 1.0).count() as f64 / count;
+        let within_two = all().filter(|x| x.abs() < 2.0).count() as f64 / count;
+        let correlation = pairs.iter().map(|&(x, y)| x * y).sum::<f64>() / n as f64;
+        assert!(mean.abs() < 0.01, "mean {mean}");
+        assert!((variance - 1.0).abs() < 0.01, "variance {variance}");
+        // P(|Z| < 1) = 0.6827, P(|Z| < 2) = 0.9545 for a standard normal
+        assert!((within_one - 0.6827).abs() < 0.005, "within one sigma {within_one}");
+        assert!((within_two - 0.9545).abs() < 0.003, "within two sigma {within_two}");
+        assert!(correlation.abs() < 0.01, "correlation {correlation}");
     }
 }

@@ -21,7 +21,7 @@ use dora_node_api::{DoraArray, MetadataParameters, Parameter};
 use garmentflow_executive::{ExecutiveConfig, GripperState, MotionCommand, RobotState};
 use garmentflow_motion::ur::max_step;
 use garmentflow_motion::{Envelope, Joints};
-use garmentflow_sim::render::{rasterise, scene_triangles, sensor_depth_into};
+use garmentflow_sim::render::{fixed_triangles, moving_triangles, sensor_depth_into, Raster, Triangle};
 use garmentflow_types::rng::Rng;
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::world::DepthNoise;
@@ -33,7 +33,7 @@ use crate::message::cell::{
     garment_message, gripper_state_message, outcome_message, read_gripper_command, read_robot_command, robot_state_message, GarmentMessage, Outcome,
 };
 use crate::message::{depth_metadata, ENCODING};
-use crate::runtime::{BuildContext, Launch, Node, Outbox, Payload, Port, Stage};
+use crate::runtime::{BuildContext, Launch, Node, Outbox, Port, Stage};
 
 /// The node's declaration.
 pub struct SimNode;
@@ -176,6 +176,11 @@ pub struct SimStage {
     next_frame: f64,
     frames: u64,
     noise: Rng,
+    /// The table camera's picture, and the peg camera's, each with the fixed scene drawn once.
+    raster: Raster,
+    peg_raster: Option<Raster>,
+    /// The moving triangles of the frame being drawn (kept to reuse the allocation).
+    moving: Vec<Triangle>,
     /// When the peg camera's next frame is due, how many it has sent, its own noise.
     next_peg_frame: f64,
     peg_frames: u64,
@@ -230,7 +235,11 @@ impl SimStage {
             cell.garments().iter().map(|g| g.placed.spec.name.as_str()).collect::<Vec<_>>().join(", "),
             cell.time()
         );
+        let fixed = fixed_triangles(&layout);
         Ok(Self {
+            raster: Raster::new(&layout.camera, &fixed),
+            peg_raster: layout.peg_camera.as_ref().map(|peg| Raster::new(&peg.camera, &fixed)),
+            moving: Vec::new(),
             next_frame: cell.time(),
             envelope: layout.envelope.clone(),
             period: s.period,
@@ -276,25 +285,33 @@ impl SimStage {
     /// The peg camera's depth frame (`peg_depth`), written in place as the table camera's is.
     fn send_peg_frame(&mut self, out: &mut Outbox) {
         let layout = &self.cell.layout;
-        let Some(peg) = &layout.peg_camera else { return };
-        let (metric, _) = rasterise(&peg.camera, &scene_triangles(&self.cell));
+        let (Some(peg), Some(raster)) = (&layout.peg_camera, &mut self.peg_raster) else { return };
+        self.moving.clear();
+        moving_triangles(&self.cell, &mut self.moving);
+        let (metric, _) = raster.draw(&self.moving);
         let stamp = (self.cell.time() * 1e9) as i64;
         let meta = depth_metadata(&peg.camera, &format!("peg{:06}", self.peg_frames), stamp);
-        send_noisy_depth(out, "peg_depth", &peg.camera, &layout.noise, &metric, &mut self.peg_noise, meta);
+        send_noisy_depth(out, "peg_depth", &peg.camera, &layout.noise, metric, &mut self.peg_noise, meta);
         self.peg_frames += 1;
     }
 
     fn send_frame(&mut self, out: &mut Outbox) {
         // What `render` does, with the noisy depth written straight into the frame it is sent in.
         let layout = &self.cell.layout;
-        let (metric, rgb) = rasterise(&layout.camera, &scene_triangles(&self.cell));
+        self.moving.clear();
+        moving_triangles(&self.cell, &mut self.moving);
+        let (metric, rgb) = self.raster.draw(&self.moving);
         let stamp = (self.cell.time() * 1e9) as i64;
         let name = format!("sim{:06}", self.frames);
         let meta = depth_metadata(&layout.camera, &name, stamp);
         let mut m = meta.clone();
         m.insert(ENCODING.into(), Parameter::String("rgb8".into()));
-        out.send("image", m, Payload::U8(rgb));
-        send_noisy_depth(out, "depth", &layout.camera, &layout.noise, &metric, &mut self.noise, meta);
+        let sent = out.send_frame::<u8, Infallible>("image", m, rgb.len(), |px| {
+            px.copy_from_slice(rgb);
+            Ok(())
+        });
+        let Ok(()) = sent;
+        send_noisy_depth(out, "depth", &layout.camera, &layout.noise, metric, &mut self.noise, meta);
         self.frames += 1;
         // What the physics says happened, for logs and benchmarks (never read by the tree).
         let g = self.cell.grasp_outcome(self.lift_height);
