@@ -229,6 +229,33 @@ fn a_missing_or_bad_sidecar_is_named() {
 }
 
 #[test]
+fn the_synthetic_recordings_never_mix_with_an_earlier_runs() {
+    // Frames of a second run in the folder of a first would be labelled together with the
+    // first's stale frames: the folder is refused, or with --force the frame folders replaced
+    // (and nothing else in it touched).
+    let out = std::env::temp_dir().join(format!("gf-synthetic-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let synthetic = |args: &[&str]| {
+        let mut cmd = Command::new(python());
+        cmd.current_dir(repo().join("training")).args(["-m", "garmentflow_train.synthetic", "--out"]).arg(&out);
+        cmd.args(args);
+        cmd
+    };
+    run(&mut synthetic(&["--frames", "TS=2"]));
+    std::fs::write(out.join("notes.txt"), "the operator's").unwrap();
+    let again = synthetic(&["--frames", "S1=1"]).output().unwrap();
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(!again.status.success(), "a folder holding frames was written into");
+    assert!(err.contains(&format!("{}: already holds files", out.display())) && err.contains("--force"), "{err}");
+    assert!(out.join("TS/depth/0001.png").is_file() && !out.join("S1").exists(), "the refused run wrote");
+    run(&mut synthetic(&["--frames", "S1=1", "--force"]));
+    assert!(out.join("S1/depth/0000.png").is_file(), "the forced run wrote no frames");
+    assert!(!out.join("TS/depth").exists() && !out.join("TS/rgb").exists(), "the old frames stayed");
+    assert!(out.join("notes.txt").is_file(), "--force removed a file that is not the command's own");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+#[test]
 fn tagged_points_to_a_point_model_used_from_rust() {
     let dir = std::env::temp_dir().join(format!("gf-learned-point-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -14,13 +14,16 @@ import segmentation_models_pytorch as smp
 from onnxruntime.quantization import QuantType, quantize_dynamic
 
 from .export import export
+from .output import claim_output
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--force", action="store_true", help="replace --out if it already holds files")
     args = p.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
+    # Every file this writes is written anew, so --force needs to remove nothing.
+    claim_output(args.out, args.force)
     for h, w in [(240, 320), (480, 640)]:
         cfg = {
             "input": {"height": h, "width": w, "channels": 3},

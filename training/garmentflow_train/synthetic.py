@@ -20,6 +20,8 @@ from PIL import Image
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools" / "reference"))
 import make_scenes as scene  # noqa: E402  (the height-field renderer of the test scenes)
 
+from .output import claim_output  # noqa: E402
+
 # Rendered at half the D435i's resolution (the network sees 240x320 anyway).
 scene.W, scene.H = 320, 240
 scene.FX = scene.FY = 192.0
@@ -87,14 +89,23 @@ def main(argv=None):
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--frames", action="append", default=[], help="GARMENT=N, repeatable (default: TS=40 and 6 of each other)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--force", action="store_true", help="replace --out if it already holds files")
     args = p.parse_args(argv)
-    counts = dict(kv.split("=") for kv in args.frames) if args.frames else {g: (40 if g == "TS" else 6) for g in GARMENTS}
-    for g, n in counts.items():
+    counts = {}
+    for kv in args.frames or [f"{g}={40 if g == 'TS' else 6}" for g in GARMENTS]:
+        g, _, n = kv.partition("=")
         if g not in GARMENTS:
             raise SystemExit(f"error: unknown garment {g!r} ({', '.join(GARMENTS)})")
+        if not n.isdigit():
+            raise SystemExit(f"error: --frames {kv!r}: the count after '=' is not a whole number")
+        counts[g] = int(n)
+    # Every garment's frame folders are this command's own: --force replaces them all, so no
+    # frame of an earlier run (another garment, or beyond the new count) is left to be labelled.
+    claim_output(args.out, args.force, tuple(f"{g}/{sub}" for g in GARMENTS for sub in ("rgb", "depth")))
+    for g, n in counts.items():
         for sub in ("rgb", "depth"):
             (args.out / g / sub).mkdir(parents=True, exist_ok=True)
-        for k in range(int(n)):
+        for k in range(n):
             rgb, depth = frame(g, args.seed * 100003 + list(GARMENTS).index(g) * 1009 + k)
             Image.fromarray(rgb).save(args.out / g / f"rgb/{k:04d}.png")
             Image.fromarray(depth).save(args.out / g / f"depth/{k:04d}.png")

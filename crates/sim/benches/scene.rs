@@ -1,8 +1,9 @@
-//! The simulated cell's costs: rendering a frame (whole, and as the sim node does), dropping a garment (`cr1`), and the benchmark
-//! scene of the issue: five grasp attempts, each restored from the same dropped state.
+//! The simulated cell's costs: rendering a frame (the whole scene, and as the sim node does),
+//! dropping a garment (`cr1`), and the benchmark scene of the issue: five grasp attempts, each
+//! restored from the same dropped state.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use garmentflow_sim::render::{fixed_triangles, moving_triangles, render, sensor_depth, Raster};
+use garmentflow_sim::render::{fixed_triangles, moving_triangles, render, sensor_depth_into, Raster};
 use garmentflow_sim::scenario::Scenario;
 use garmentflow_sim::script::{grasp_at, region_vertex_near};
 use garmentflow_sim::CellLayout;
@@ -19,12 +20,13 @@ fn bench(c: &mut Criterion) {
     // What the sim node pays per frame: the fixed scene drawn once, the moving part over it.
     let mut raster = Raster::new(&layout.camera, &fixed_triangles(&layout));
     let mut moving = Vec::new();
+    let mut raw = vec![0u16; layout.camera.width as usize * layout.camera.height as usize];
     g.bench_function("render 640x480 (fd), fixed part drawn once", |b| {
         b.iter(|| {
             moving.clear();
             moving_triangles(&fd, &mut moving);
             let (metric, _) = raster.draw(&moving);
-            sensor_depth(&layout.camera, &layout.noise, metric, &mut rng)
+            sensor_depth_into(&layout.camera, &layout.noise, metric, &mut rng, &mut raw);
         })
     });
     let drop = Scenario::named("cr1", 3, Some("TS")).unwrap();

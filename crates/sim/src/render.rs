@@ -490,8 +490,8 @@ pub fn sensor_depth_into(camera: &CameraModel, noise: &DepthNoise, metric: &[f64
             let k = v * w + u;
             let z = metric[k];
             raw[k] = 0;
-            if z <= 0.0 {
-                continue;
+            if !(z > 0.0) {
+                continue; // nothing there (0), or no depth at all (NaN): a hole
             }
             // An occlusion edge: a neighbour much nearer hides this pixel from one of the two imagers.
             let nearer = |j: usize| metric[j] > 0.0 && z - metric[j] > step;
@@ -513,9 +513,9 @@ pub fn sensor_depth_into(camera: &CameraModel, noise: &DepthNoise, metric: &[f64
     }
 }
 
-/// `x.round()` for the finite values a depth can take, bit for bit, without the call into libm
-/// that `f64::round` is on baseline x86-64 (a sixth of a frame's noise pass): `x as u64`
-/// truncates, and `x - t` is exact. Negative `x` gives 0, which the caller clamps anyway.
+/// `x.round()` for 0 ≤ x < 2⁶⁴, bit for bit, without the call into libm that `f64::round` is
+/// on baseline x86-64 (a sixth of a frame's noise pass): `x as u64` truncates, and `x - t` is
+/// exact. Negative `x` gives 0 and larger ones 2⁶⁴, which the caller's clamp makes the same.
 #[inline]
 fn round_non_negative(x: f64) -> f64 {
     let t = x as u64 as f64;

@@ -179,8 +179,10 @@ pub struct SimStage {
     /// The table camera's picture, and the peg camera's, each with the fixed scene drawn once.
     raster: Raster,
     peg_raster: Option<Raster>,
-    /// The moving triangles of the frame being drawn (kept to reuse the allocation).
+    /// The moving triangles as the cell is now (kept to reuse the allocation), and whether they
+    /// are up to date: both cameras may draw after the same step.
     moving: Vec<Triangle>,
+    moving_drawn: bool,
     /// When the peg camera's next frame is due, how many it has sent, its own noise.
     next_peg_frame: f64,
     peg_frames: u64,
@@ -240,6 +242,7 @@ impl SimStage {
             raster: Raster::new(&layout.camera, &fixed),
             peg_raster: layout.peg_camera.as_ref().map(|peg| Raster::new(&peg.camera, &fixed)),
             moving: Vec::new(),
+            moving_drawn: false,
             next_frame: cell.time(),
             envelope: layout.envelope.clone(),
             period: s.period,
@@ -286,8 +289,11 @@ impl SimStage {
     fn send_peg_frame(&mut self, out: &mut Outbox) {
         let layout = &self.cell.layout;
         let (Some(peg), Some(raster)) = (&layout.peg_camera, &mut self.peg_raster) else { return };
-        self.moving.clear();
-        moving_triangles(&self.cell, &mut self.moving);
+        if !self.moving_drawn {
+            self.moving.clear();
+            moving_triangles(&self.cell, &mut self.moving);
+            self.moving_drawn = true;
+        }
         let (metric, _) = raster.draw(&self.moving);
         let stamp = (self.cell.time() * 1e9) as i64;
         let meta = depth_metadata(&peg.camera, &format!("peg{:06}", self.peg_frames), stamp);
@@ -298,8 +304,11 @@ impl SimStage {
     fn send_frame(&mut self, out: &mut Outbox) {
         // What `render` does, with the noisy depth written straight into the frame it is sent in.
         let layout = &self.cell.layout;
-        self.moving.clear();
-        moving_triangles(&self.cell, &mut self.moving);
+        if !self.moving_drawn {
+            self.moving.clear();
+            moving_triangles(&self.cell, &mut self.moving);
+            self.moving_drawn = true;
+        }
         let (metric, rgb) = self.raster.draw(&self.moving);
         let stamp = (self.cell.time() * 1e9) as i64;
         let name = format!("sim{:06}", self.frames);
@@ -378,6 +387,7 @@ impl Stage for SimStage {
             let away: Vec<[f64; 3]> =
                 self.cell.vertices(g).iter().map(|v| [v[0] + PUT_AWAY[0], v[1] + PUT_AWAY[1], v[2] + PUT_AWAY[2]]).collect();
             self.cell.reposition_garment(g, &away)?;
+            self.moving_drawn = false;
             let name = &self.cell.garments()[g].placed.spec.name;
             eprintln!("sim: t = {:.2} s: the operator takes {name} off the peg ({} vertices on the rod)", self.cell.time(), h.on_rod);
         }
@@ -402,6 +412,7 @@ impl Stage for SimStage {
                 let end = self.cell.time() + self.period;
                 while self.cell.time() < end - 1e-9 {
                     self.cell.step();
+                    self.moving_drawn = false;
                     if self.cell.time() >= self.next_frame {
                         self.send_frame(out);
                         self.next_frame += 1.0 / self.cell.layout.fps;
