@@ -285,15 +285,23 @@ impl SimStage {
         out.send("gripper_state", m, p);
     }
 
-    /// The peg camera's depth frame (`peg_depth`), written in place as the table camera's is.
-    fn send_peg_frame(&mut self, out: &mut Outbox) {
-        let layout = &self.cell.layout;
-        let (Some(peg), Some(raster)) = (&layout.peg_camera, &mut self.peg_raster) else { return };
+    /// The moving triangles as the cell is now, worked out once however many cameras draw.
+    fn update_moving(&mut self) {
         if !self.moving_drawn {
             self.moving.clear();
             moving_triangles(&self.cell, &mut self.moving);
             self.moving_drawn = true;
         }
+    }
+
+    /// The peg camera's depth frame (`peg_depth`), written in place as the table camera's is.
+    fn send_peg_frame(&mut self, out: &mut Outbox) {
+        if self.peg_raster.is_none() {
+            return;
+        }
+        self.update_moving();
+        let layout = &self.cell.layout;
+        let (Some(peg), Some(raster)) = (&layout.peg_camera, &mut self.peg_raster) else { return };
         let (metric, _) = raster.draw(&self.moving);
         let stamp = (self.cell.time() * 1e9) as i64;
         let meta = depth_metadata(&peg.camera, &format!("peg{:06}", self.peg_frames), stamp);
@@ -303,12 +311,8 @@ impl SimStage {
 
     fn send_frame(&mut self, out: &mut Outbox) {
         // What `render` does, with the noisy depth written straight into the frame it is sent in.
+        self.update_moving();
         let layout = &self.cell.layout;
-        if !self.moving_drawn {
-            self.moving.clear();
-            moving_triangles(&self.cell, &mut self.moving);
-            self.moving_drawn = true;
-        }
         let (metric, rgb) = self.raster.draw(&self.moving);
         let stamp = (self.cell.time() * 1e9) as i64;
         let name = format!("sim{:06}", self.frames);
