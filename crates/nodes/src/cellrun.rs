@@ -93,6 +93,11 @@ pub struct CellRun {
 }
 
 impl CellRun {
+    /// A run whose tree has not reported yet.
+    fn waiting() -> Self {
+        CellRun { phase: "waiting".into(), ..CellRun::default() }
+    }
+
     /// One line about the run.
     pub fn summary(&self) -> String {
         let caught = format!("caught on the rod but {:.0}% of it on the table at the end", 100.0 * (1.0 - self.raised));
@@ -272,7 +277,7 @@ pub fn run_tasks(plan: &CellPlan) -> eyre::Result<Vec<CellRun>> {
         }
         stage_for_spec(n, &dir).map(Some)
     })?;
-    let mut run = CellRun { phase: "waiting".into(), ..CellRun::default() };
+    let mut run = CellRun::waiting();
     let mut transcript = match &plan.transcript {
         Some(path) => Some(std::io::BufWriter::new(
             std::fs::File::create(path).map_err(|e| eyre::eyre!("{}: {e}", path.display()))?,
@@ -323,7 +328,7 @@ pub fn run_tasks(plan: &CellPlan) -> eyre::Result<Vec<CellRun>> {
         if cell.now() >= end {
             if run.phase == "succeeded" && done.len() + 1 < plan.tasks as usize {
                 run.sim_time = cell.now().as_secs_f64();
-                done.push(std::mem::replace(&mut run, CellRun { phase: "waiting".into(), ..CellRun::default() }));
+                done.push(std::mem::replace(&mut run, CellRun::waiting()));
                 for (id, stage) in cell.stages_mut() {
                     if let Some(stage) = stage {
                         stage.new_task().map_err(|e| eyre::eyre!("{file}: node `{id}`: the next task: {e:#}"))?;
