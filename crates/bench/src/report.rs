@@ -548,8 +548,13 @@ and the lift (`landing:` in `config/sim.yaml`), is picked up and dropped again, 
 operators would have set the scene in the robot's workspace (the earlier steps below are the \
 scenes before that rule).
 - A grasp succeeds when the physics finds the collar's vertices held between the pads and lifted \
-to the lift height; a hang when a garment rests on the peg after the tree ends and the cloth has \
-settled.";
+to the lift height; a hang when the released garment touches the rod after the tree ends, at \
+least half its vertices 5 cm or more above the table, and the cloth has settled. The rod is 0.40 m \
+above the table top and the garments 0.6–0.8 m long, so a hung garment's hem rests on the table; \
+one draped over the rod with less than half of it raised is not hung, and the tree's hang check, \
+which sees the cloth rather than the share of it the rod carries, counts most of those as hung \
+(`results/checks/README.md`: a peg beside the table, where garments would hang free, let them \
+slide off the bar).";
 
 /// The results page: the tables, the charts, the files and revisions they came from, how to rerun
 /// any trial, and how the simulated cell differs from the paper's.
